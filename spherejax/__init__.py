@@ -1,0 +1,22 @@
+"""spherejax: a differentiable JAX toolkit for a sphere rolling without slipping on a surface.
+
+The physics follows D. M. Marín Quiroz, Rev. Mex. Fís. E/B 5 (2019) 128–151: a small sphere rolls
+on an axisymmetric surface z = f(rho) (point contact, no spin about the normal) under gravity,
+optionally with air drag that is a power series in speed.
+"""
+
+from . import cases as cases
+from ._drag import AbstractDrag as AbstractDrag
+from ._drag import PowerSeriesDrag as PowerSeriesDrag
+from ._integrate import SimulationError as SimulationError
+from ._integrate import simulate as simulate
+from ._model import RollingSphere as RollingSphere
+from ._status import Status as Status
+from ._surface import AbstractSurface as AbstractSurface
+from ._surface import FunctionSurface as FunctionSurface
+from ._surface import PowerSumSurface as PowerSumSurface
+from ._surface import PowerSurface as PowerSurface
+from ._surface import guarded_power as guarded_power
+from ._trajectory import Trajectory as Trajectory
+
+__version__ = "0.1.0"

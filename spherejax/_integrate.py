@@ -1,0 +1,209 @@
+"""simulate(): integrate a RollingSphere with diffrax, with status codes, events and batching.
+
+The solve runs on a dimensionless state (`RollingSphere.natural_scales`) with Dopri8, an 8th-order
+adaptive Runge–Kutta method suited to tight tolerances, with diffrax's `throw=False`, a finite
+`max_steps` and a `dtmin` that stops (rather than forces) a collapsing step, so that every solve
+ends in bounded time with a status instead of an exception or a silent NaN.
+"""
+
+from collections.abc import Sequence
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from ._events import Event, Stop, all_stops, reasons
+from ._model import RollingSphere, concrete_values
+from ._status import Status
+from ._trajectory import Trajectory
+from ._types import Array, ArrayLike, Bool, Float, Scalar, State
+
+DEFAULT_MAX_STEPS = 1_000_000
+DTMIN_FRACTION = 1e-13
+"""dtmin as a fraction of t1 - t0: a step this small means the solution is no longer finite."""
+
+
+class SimulationError(RuntimeError):
+    """Raised by `simulate(..., throw=True)` when an unbatched solve does not succeed."""
+
+
+def _status_from_result(sol: diffrax.Solution, stops: Sequence[Stop]) -> tuple[Array, Array]:
+    """Map diffrax's result to an `sj.Status` code and the index of the stop that fired (or -1)."""
+    results = diffrax.RESULTS
+    status = jnp.where(sol.result == results.successful, Status.SUCCESS, Status.NONFINITE)
+    status = jnp.where(sol.result == results.max_steps_reached, Status.MAX_STEPS, status)
+    fired = jnp.stack(sol.event_mask)
+    index = jnp.argmax(fired)
+    stopped = sol.result == results.event_occurred
+    status = jnp.where(stopped, jnp.asarray([stop.status for stop in stops])[index], status)
+    return status, jnp.where(stopped, index, -1)
+
+
+def _solve_one(
+    model: RollingSphere,
+    y0: State,
+    valid: Bool[Array, ""],
+    ts: Float[Array, " T"],
+    t0: Scalar,
+    t1: Scalar,
+    rtol: float,
+    atol: float,
+    max_steps: int,
+    events: tuple[Event, ...],
+):
+    scales = model.natural_scales(y0)
+    stops = all_stops(events)
+
+    def field(t, u, args):
+        return model.vector_field(t, u * scales) / scales
+
+    cond_fns = tuple(
+        (lambda t, y, args, _stop=stop, **kwargs: _stop.condition(t, y * scales, model))
+        for stop in stops
+    )
+    event = diffrax.Event(cond_fns, root_finder=optx.Newton(rtol=rtol, atol=atol))
+    controller = diffrax.PIDController(
+        rtol=rtol, atol=atol, dtmin=DTMIN_FRACTION * (t1 - t0), force_dtmin=False
+    )
+    saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)])
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(field),
+        diffrax.Dopri8(),
+        t0,
+        t1,
+        dt0=None,
+        y0=y0 / scales,
+        saveat=saveat,
+        stepsize_controller=controller,
+        max_steps=max_steps,
+        throw=False,
+        event=event,
+    )
+    t_end = sol.ts[1][0]
+    y_end = sol.ys[1][0] * scales
+    status, stop_index = _status_from_result(sol, stops)
+    reached = ts <= t_end
+    samples = jnp.where(reached[:, None], sol.ys[0] * scales, jnp.nan)
+    finite = jnp.all(jnp.isfinite(samples) | ~reached[:, None]) & jnp.all(jnp.isfinite(y_end))
+    status = jnp.where(finite, status, Status.NONFINITE)
+    status = jnp.where(valid, status, Status.INVALID_INPUT)
+    nan = jnp.full_like(samples, jnp.nan)
+    return (
+        jnp.where(valid, samples, nan),
+        status,
+        jnp.where(valid, t_end, t0),
+        jnp.where(valid, sol.stats["num_steps"], 0),
+        y_end,
+        stop_index,
+    )
+
+
+@eqx.filter_jit
+def _solve_batch(model, y0s, valid, ts, t0, t1, rtol, atol, max_steps, events):
+    # Invalid elements are replaced by a valid one for the solve and reported as INVALID_INPUT.
+    substitute = y0s[jnp.argmax(valid)]
+    safe = jnp.where(valid[:, None], y0s, substitute)
+    solve = lambda y, ok: _solve_one(model, y, ok, ts, t0, t1, rtol, atol, max_steps, events)  # noqa: E731
+    samples, status, t_end, steps, y_end, stop_index = jax.vmap(solve)(safe, valid)
+    return samples, status, t_end, steps, jnp.where(valid[:, None], y_end, y0s), stop_index
+
+
+def _check_tolerances(rtol: float, atol: float, dtype) -> None:
+    if not (0 < rtol < 1) or not (0 < atol < np.inf):
+        raise ValueError(
+            f"rtol must lie in (0, 1) and atol in (0, inf); got rtol={rtol}, atol={atol}."
+        )
+    floor = 100 * float(jnp.finfo(dtype).eps)
+    if rtol < floor:
+        raise ValueError(
+            f"rtol={rtol:g} cannot be honoured in {jnp.dtype(dtype).name} (machine epsilon "
+            f"{jnp.finfo(dtype).eps:.2g}); use rtol >= {floor:.2g}, or enable float64 at start-up "
+            "with jax.config.update('jax_enable_x64', True)."
+        )
+
+
+def _sample_times(t0, t1, num_points: int, ts: ArrayLike | None) -> Array:
+    if ts is None:
+        if int(num_points) < 2:
+            raise ValueError(f"num_points must be at least 2, got {num_points}.")
+        return jnp.linspace(t0, t1, int(num_points))
+    ts = jnp.asarray(ts, dtype=float)
+    if ts.ndim != 1 or ts.size == 0:
+        raise ValueError(f"ts must be a non-empty 1-D array of times, got shape {ts.shape}.")
+    values, bounds = concrete_values(ts), (concrete_values(t0), concrete_values(t1))
+    if values is not None and None not in bounds:
+        if np.any(np.diff(values) < 0) or values[0] < bounds[0] or values[-1] > bounds[1]:
+            raise ValueError("ts must be non-decreasing and lie within [t0, t1].")
+    return ts
+
+
+def simulate(
+    model: RollingSphere,
+    y0: ArrayLike,
+    t1: ArrayLike,
+    *,
+    t0: ArrayLike = 0.0,
+    num_points: int = 1001,
+    ts: ArrayLike | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    max_steps: int = DEFAULT_MAX_STEPS,
+    events: Sequence[Event] = (),
+    throw: bool = False,
+) -> Trajectory:
+    """Integrate the rolling sphere from y0 = (rho, rhodot, phi, phidot) over [t0, t1].
+
+    **Arguments:**
+    - `model`: a `RollingSphere`.
+    - `y0`: the initial state in the paper's order, shape (4,), or (N, 4) for a batch.
+    - `t1`, `t0`: the time span (scalars, t1 > t0).
+    - `num_points`: number of evenly spaced samples, used when `ts` is None.
+    - `ts`: explicit sample times within [t0, t1].
+    - `rtol`, `atol`: tolerances on the dimensionless state (see `RollingSphere.natural_scales`).
+    - `max_steps`: the most steps a solve may take; reaching it gives status MAX_STEPS.
+    - `events`: functions `event(t, y, model) -> float`; a sign change stops with status EVENT.
+    - `throw`: raise `SimulationError` if an unbatched solve does not succeed.
+
+    **Returns:** a `Trajectory`. Batches never raise: each element carries its own status; an
+    invalid element gets INVALID_INPUT. An invalid unbatched `y0` raises `ValueError`.
+    """
+    if not isinstance(model, RollingSphere):
+        raise ValueError(f"simulate needs a RollingSphere, got {type(model).__name__}.")
+    y0 = jnp.asarray(y0, dtype=float)
+    if y0.shape[-1:] != (4,) or y0.ndim not in (1, 2):
+        raise ValueError(
+            f"y0 must have shape (4,) or (N, 4) in the order (rho, rhodot, phi, phidot); got "
+            f"shape {y0.shape}."
+        )
+    t0, t1 = jnp.asarray(t0, dtype=float), jnp.asarray(t1, dtype=float)
+    if t0.ndim or t1.ndim:
+        raise ValueError("t0 and t1 must be scalars.")
+    span = concrete_values(t1 - t0)
+    if span is not None and not (np.isfinite(span) and span > 0):
+        raise ValueError(f"t1 must be finite and greater than t0; got t0={t0}, t1={t1}.")
+    _check_tolerances(rtol, atol, jnp.result_type(y0, *jax.tree.leaves(model)))
+    if int(max_steps) < 1:
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps}.")
+    ts = _sample_times(t0, t1, num_points, ts)
+
+    batch = y0.reshape(-1, 4)
+    valid = jax.vmap(model.valid_state)(batch)
+    valid_values = concrete_values(valid)
+    if y0.ndim == 1 and valid_values is not None and not valid_values[0]:
+        raise ValueError(
+            f"y0={np.asarray(y0)} is not a valid initial state: it must be finite, with rho > 0 "
+            "inside the surface's domain."
+        )
+    out = _solve_batch(model, batch, valid, ts, t0, t1, rtol, atol, int(max_steps), tuple(events))
+    if y0.ndim == 1:
+        out = tuple(x[0] for x in out)
+    traj = Trajectory(model, ts, *out, stop_reasons=reasons(events))
+    if throw:
+        if y0.ndim != 1:
+            raise ValueError("throw=True is for unbatched solves; batches report per element.")
+        if int(traj.status) != Status.SUCCESS:
+            raise SimulationError(traj.message)
+    return traj

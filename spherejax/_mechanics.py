@@ -1,0 +1,55 @@
+"""Euler–Lagrange accelerations from any Lagrangian L(q, qdot) and generalized force, by autodiff.
+
+    d/dt (dL/dqdot) - dL/dq = Q          (eqs. 15 and 45 of the paper)
+
+expands to  M(q, qdot) qddot = dL/dq + Q - (d^2 L / dqdot dq) qdot  with the mass matrix
+M = d^2 L / dqdot^2. One linearisation of the momentum p = dL/dqdot gives both the mixed term (its
+tangent along (qdot, 0)) and M (its tangents along (0, e_i)); the small system is then solved in
+closed form for one or two degrees of freedom and by LU otherwise.
+"""
+
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+
+from ._types import Array, Float
+
+Lagrangian = Callable[[Array, Array], Array]
+
+
+def _solve_small(matrix: Float[Array, "d d"], rhs: Float[Array, " d"]) -> Float[Array, " d"]:
+    """Solve a symmetric-positive system of dimension d; closed form for d <= 2."""
+    d = rhs.shape[0]
+    if d == 1:
+        return rhs / matrix[0, 0]
+    if d == 2:
+        (m00, m01), (m10, m11) = matrix[0], matrix[1]
+        det = m00 * m11 - m01 * m10
+        return jnp.stack([m11 * rhs[0] - m01 * rhs[1], m00 * rhs[1] - m10 * rhs[0]]) / det
+    return jnp.linalg.solve(matrix, rhs)
+
+
+def euler_lagrange_accelerations(
+    lagrangian: Lagrangian,
+    q: Float[Array, " d"],
+    qdot: Float[Array, " d"],
+    force: Float[Array, " d"] | None = None,
+) -> Float[Array, " d"]:
+    """The accelerations qddot that the Euler–Lagrange equations with force Q give.
+
+    **Arguments:**
+    - `lagrangian`: L(q, qdot), a scalar function of two 1-D arrays.
+    - `q`, `qdot`: generalized coordinates and velocities.
+    - `force`: the generalized (non-conservative) force Q, or None for zero.
+
+    **Returns:** qddot, the same shape as q.
+    """
+    dl_dq = jax.grad(lagrangian, argnums=0)(q, qdot)
+    momentum = jax.grad(lagrangian, argnums=1)
+    _, tangent = jax.linearize(momentum, q, qdot)
+    zeros = jnp.zeros_like(q)
+    mixed = tangent(qdot, zeros)
+    mass = jax.vmap(lambda e: tangent(zeros, e))(jnp.eye(q.shape[0], dtype=q.dtype))
+    rhs = dl_dq - mixed if force is None else dl_dq - mixed + force
+    return _solve_small(mass, rhs)

@@ -1,0 +1,50 @@
+"""Status codes of a solve and the sentences that explain them."""
+
+import enum
+
+
+class Status(enum.IntEnum):
+    """Why a solve stopped. The values are fixed: they are stored on disk, never renumber them."""
+
+    SUCCESS = 0
+    LIFTOFF = 1
+    SLIP = 2
+    SINGULAR = 3
+    MAX_STEPS = 4
+    NONFINITE = 5
+    EVENT = 6
+    INVALID_INPUT = 7
+
+    @property
+    def message(self) -> str:
+        """A sentence saying what this status means and what to do about it."""
+        return _MESSAGES[self]
+
+
+_MESSAGES = {
+    Status.SUCCESS: "The solve reached t1.",
+    Status.LIFTOFF: (
+        "The normal force reached zero: the sphere leaves the surface (eq. 62) and the "
+        "rolling model no longer applies."
+    ),
+    Status.SLIP: (
+        "The friction that rolling needs exceeded mu_static times the normal force: the "
+        "sphere starts to slip."
+    ),
+    Status.SINGULAR: (
+        "The sphere reached a singular point of the surface or the edge of its domain."
+    ),
+    Status.MAX_STEPS: (
+        "The solver took max_steps steps before reaching t1; the state is that of an earlier "
+        "time. Increase max_steps or loosen rtol/atol."
+    ),
+    Status.NONFINITE: (
+        "The solution stopped being finite (the step size collapsed); the state is the last "
+        "finite one."
+    ),
+    Status.EVENT: "A user-supplied event stopped the solve.",
+    Status.INVALID_INPUT: (
+        "The initial state is not finite or lies off the surface's domain (rho must be > 0 "
+        "and inside the surface's domain); nothing was integrated."
+    ),
+}

@@ -1,0 +1,170 @@
+"""Axisymmetric surfaces z = f(rho): the paper's power law (eq. 3), sums of powers, user profiles.
+
+Each surface gives only its height; slope and curvature come from autodiff, so a new profile needs
+one function. Heights off the surface's domain are NaN, and `in_domain` says where that is.
+"""
+
+import abc
+from collections.abc import Callable
+from typing import Any
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from ._types import Array, ArrayLike, Bool, Float, Scalar
+
+
+def _as_float_array(value: ArrayLike) -> Array:
+    return jnp.asarray(value, dtype=float)
+
+
+def guarded_power(x: ArrayLike, n: ArrayLike) -> Array:
+    """`x**n` for real `n`, with finite values and gradients wherever it is defined.
+
+    Defined for x > 0 with any n, x < 0 with integer n, and x = 0 with n >= 0 (the value at 0 for
+    n < 0 is inf). Elsewhere (x < 0 with fractional n) the value is NaN with zero gradient. The
+    double-`where` keeps `log` away from non-positive arguments, so gradients in x and n never
+    become NaN through the untaken branch.
+
+    **Arguments:** `x`, the base; `n`, the exponent (both broadcast).
+
+    **Returns:** the guarded power, elementwise.
+    """
+    x = jnp.asarray(x)
+    n = jnp.asarray(n)
+    nonzero = x != 0
+    abs_x = jnp.where(nonzero, jnp.abs(x), 1.0)
+    magnitude = jnp.exp(n * jnp.log(abs_x))
+    is_integer = n == jnp.round(n)
+    odd = is_integer & (jnp.mod(jnp.round(n), 2) == 1)
+    signed = jnp.where((x < 0) & odd, -magnitude, magnitude)
+    at_zero = jnp.where(n > 0, 0.0, jnp.where(n == 0, 1.0, jnp.inf))
+    value = jnp.where(nonzero, signed, at_zero)
+    return jnp.where((x < 0) & ~is_integer, jnp.nan, value)
+
+
+def power_domain(rho: ArrayLike, h: ArrayLike, n: ArrayLike) -> Bool[Array, "..."]:
+    """Where (rho - h)**n is finite: rho > h for fractional n, rho != h for integer n < 0."""
+    x = jnp.asarray(rho) - h
+    is_integer = n == jnp.round(n)
+    return jnp.where(is_integer, (n >= 0) | (x != 0), x > 0)
+
+
+class AbstractSurface(eqx.Module):
+    """An axisymmetric surface z = f(rho); subclasses implement `height`."""
+
+    @abc.abstractmethod
+    def height(self, rho: Scalar) -> Scalar:
+        """The height f(rho) at a scalar radius."""
+
+    def slope(self, rho: Scalar) -> Scalar:
+        """f'(rho), by autodiff."""
+        return jax.grad(self.height)(rho)
+
+    def curvature(self, rho: Scalar) -> Scalar:
+        """f''(rho), by autodiff."""
+        return jax.grad(self.slope)(rho)
+
+    def in_domain(self, rho: Scalar) -> Bool[Array, ""]:
+        """Whether the surface is defined, with a finite slope, at a scalar radius."""
+        return jnp.isfinite(self.height(rho)) & jnp.isfinite(self.slope(rho))
+
+    def domain_margin(self, rho: Scalar) -> Scalar:
+        """A smooth function that is positive inside the domain and crosses zero at its edge.
+
+        The simulator stops with SINGULAR where it reaches zero. The default knows no edge (1);
+        a solve that leaves the domain regardless is stopped by the vector field's NaN.
+        """
+        del rho
+        return jnp.asarray(1.0)
+
+
+class PowerSurface(AbstractSurface):
+    """The paper's surface z = a (rho - h)**n, eq. (3).
+
+    **Arguments:** `a` (units m^(1-n)), `h` (m), `n` (dimensionless), stored as float arrays so they
+    can be differentiated and batched. Fractional n is defined for rho > h only; integer n < 0 is
+    singular at rho = h.
+    """
+
+    a: Float[Array, "*batch"]
+    h: Float[Array, "*batch"]
+    n: Float[Array, "*batch"]
+
+    def __init__(self, a: ArrayLike = 1.0, h: ArrayLike = 0.0, n: ArrayLike = 1.0):
+        self.a = _as_float_array(a)
+        self.h = _as_float_array(h)
+        self.n = _as_float_array(n)
+
+    def height(self, rho: Scalar) -> Scalar:
+        return self.a * guarded_power(rho - self.h, self.n)
+
+    def in_domain(self, rho: Scalar) -> Bool[Array, ""]:
+        slope_defined = power_domain(rho, self.h, self.n - 1) | (self.n == 0)
+        return power_domain(rho, self.h, self.n) & slope_defined
+
+    def domain_margin(self, rho: Scalar) -> Scalar:
+        """rho - h for fractional n (defined for rho > h only), else 1 (no edge)."""
+        return jnp.where(self.n == jnp.round(self.n), 1.0, rho - self.h)
+
+
+class PowerSumSurface(AbstractSurface):
+    """A sum of power terms z = sum_i a_i (rho - h)**n_i: a flexible profile for design.
+
+    **Arguments:** `a`, `n`, equal-length sequences of coefficients and exponents; `h`, the common
+    shift. The domain is the intersection of the terms' domains.
+    """
+
+    a: Float[Array, " terms"]
+    n: Float[Array, " terms"]
+    h: Float[Array, ""]
+
+    def __init__(self, a: ArrayLike, n: ArrayLike, h: ArrayLike = 0.0):
+        a, n = _as_float_array(a), _as_float_array(n)
+        if a.ndim != 1 or a.shape != n.shape or a.size == 0:
+            raise ValueError(
+                f"PowerSumSurface needs two equal-length 1-D sequences a and n, got shapes "
+                f"{a.shape} and {n.shape}."
+            )
+        self.a, self.n, self.h = a, n, _as_float_array(h)
+
+    def height(self, rho: Scalar) -> Scalar:
+        return jnp.sum(self.a * guarded_power(rho - self.h, self.n))
+
+    def in_domain(self, rho: Scalar) -> Bool[Array, ""]:
+        ok = power_domain(rho, self.h, self.n) & power_domain(rho, self.h, self.n - 1)
+        return jnp.all(ok | (self.n == 0))
+
+    def domain_margin(self, rho: Scalar) -> Scalar:
+        """rho - h if any exponent is fractional, else 1 (no edge)."""
+        return jnp.where(jnp.all(self.n == jnp.round(self.n)), 1.0, rho - self.h)
+
+
+class FunctionSurface(AbstractSurface):
+    """A surface from any JAX function `fn(rho, params) -> z`, with differentiable `params`.
+
+    **Arguments:** `fn`, a pure function of a scalar radius and a pytree of parameters; `params`,
+    that pytree (its array leaves are what inverse design can fit); `domain`, an optional function
+    `domain(rho, params) -> bool`; by default the surface is defined wherever f and f' are finite.
+    """
+
+    fn: Callable[[Scalar, Any], Scalar] = eqx.field(static=True)
+    params: Any
+    domain: Callable[[Scalar, Any], Any] | None = eqx.field(static=True)
+
+    def __init__(self, fn: Callable, params: Any = (), domain: Callable | None = None):
+        if not callable(fn):
+            raise ValueError("FunctionSurface needs a callable fn(rho, params) -> z.")
+        self.fn = fn
+        self.params = jax.tree.map(_as_float_array, params)
+        self.domain = domain
+
+    def height(self, rho: Scalar) -> Scalar:
+        return self.fn(rho, self.params)
+
+    def in_domain(self, rho: Scalar) -> Bool[Array, ""]:
+        finite = super().in_domain(rho)
+        if self.domain is None:
+            return finite
+        return finite & jnp.asarray(self.domain(rho, self.params), dtype=bool)
