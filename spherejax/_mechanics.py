@@ -3,9 +3,11 @@
     d/dt (dL/dqdot) - dL/dq = Q          (eqs. 15 and 45 of the paper)
 
 expands to  M(q, qdot) qddot = dL/dq + Q - (d^2 L / dqdot dq) qdot  with the mass matrix
-M = d^2 L / dqdot^2. One linearisation of the momentum p = dL/dqdot gives both the mixed term (its
-tangent along (qdot, 0)) and M (its tangents along (0, e_i)); the small system is then solved in
-closed form for one or two degrees of freedom and by LU otherwise.
+M = d^2 L / dqdot^2. The mixed term is one forward-mode product (a `jax.jvp` of the momentum
+p = dL/dqdot along qdot), M is `jax.jacfwd` of p in qdot, and the small system is solved in closed
+form for one or two degrees of freedom and by LU otherwise. This is a few percent faster than one
+`jax.linearize` of p serving both, and about 2.7x faster than `jax.hessian` with an LU solve
+(benchmarks/eom_overhead.py).
 """
 
 from collections.abc import Callable
@@ -47,9 +49,7 @@ def euler_lagrange_accelerations(
     """
     dl_dq = jax.grad(lagrangian, argnums=0)(q, qdot)
     momentum = jax.grad(lagrangian, argnums=1)
-    _, tangent = jax.linearize(momentum, q, qdot)
-    zeros = jnp.zeros_like(q)
-    mixed = tangent(qdot, zeros)
-    mass = jax.vmap(lambda e: tangent(zeros, e))(jnp.eye(q.shape[0], dtype=q.dtype))
+    _, mixed = jax.jvp(lambda coords: momentum(coords, qdot), (q,), (qdot,))
+    mass = jax.jacfwd(momentum, argnums=1)(q, qdot)
     rhs = dl_dq - mixed if force is None else dl_dq - mixed + force
     return _solve_small(mass, rhs)

@@ -1,0 +1,144 @@
+"""Cost of the autodiff equations of motion against a hand-written closed form, in one solver.
+
+4000 initial conditions near special case 1, vmapped, integrated to t = 100 with Dopri8 at
+rtol 1e-10, atol 1e-12 on the same dimensionless state that `sj.simulate` uses. Three vector
+fields: the library's (one linearisation of dL/dqdot, 2x2 solved in closed form), a plain
+`jax.hessian` formulation, and the paper's closed form (eqs. 21-22). The model parameters are
+runtime inputs of the compiled solve, as they are when a user fits or sweeps them; a second closed
+form with the parameters baked in as Python constants shows what constant folding adds (jnp.power
+with a constant integer exponent becomes multiplications). Prints JSON.
+
+    python benchmarks/eom_overhead.py [--n 4000] [--t1 100] [--repeats 3]
+"""
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import diffrax  # noqa: E402
+import equinox as eqx  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import spherejax as sj  # noqa: E402
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
+from helpers import closed_form_vector_field  # noqa: E402
+
+
+def hessian_field(model, y):
+    """The textbook formulation: M = hessian in qdot, mixed term by jacfwd, LU solve."""
+    q, qdot = y[0::2], y[1::2]
+    lag = model.lagrangian
+    mass = jax.hessian(lag, argnums=1)(q, qdot)
+    mixed = jax.jacfwd(jax.grad(lag, argnums=1), argnums=0)(q, qdot) @ qdot
+    qddot = jnp.linalg.solve(mass, jax.grad(lag, argnums=0)(q, qdot) - mixed)
+    return jnp.stack([qdot[0], qddot[0], qdot[1], qddot[1]])
+
+
+def make_solver(model, field, t1, rtol, atol):
+    """A compiled vmapped solve of `field(params, y)`; params are an argument, not constants."""
+
+    @eqx.filter_jit
+    def solve(params, y0s):
+        def one(y0):
+            scales = model.natural_scales(y0)
+            sol = diffrax.diffeqsolve(
+                diffrax.ODETerm(lambda t, u, args: field(params, u * scales) / scales),
+                diffrax.Dopri8(),
+                0.0,
+                t1,
+                None,
+                y0 / scales,
+                saveat=diffrax.SaveAt(t1=True),
+                stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
+                max_steps=100_000,
+                throw=False,
+            )
+            return sol.ys[0] * scales, sol.stats["num_steps"]
+
+        return jax.vmap(one)(y0s)
+
+    return solve
+
+
+def time_it(solve, params, y0s, repeats):
+    out = solve(params, y0s)  # compile first
+    jax.block_until_ready(out)
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        out = jax.block_until_ready(solve(params, y0s))
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), out
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=int, default=4000)
+    parser.add_argument("--t1", type=float, default=100.0)
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+
+    case = sj.cases.special_case(1)
+    model = case.model
+    rng = np.random.default_rng(0)
+    y0s = jnp.asarray(case.y0 * (1 + 0.05 * rng.uniform(-1, 1, size=(args.n, 4))))
+    constants = dict(a=1.0, h=0.0, n=1.0, k=0.4, g=1.0)
+    arrays = {key: jnp.asarray(value) for key, value in constants.items()}
+    fields = {  # name: (field(params, y), params)
+        "autodiff": (lambda mdl, y: mdl.vector_field(0.0, y), model),
+        "hessian": (hessian_field, model),
+        "closed_form": (lambda p, y: closed_form_vector_field(y, xp=jnp, **p), arrays),
+        "closed_form_constant_exponents": (
+            lambda p, y: closed_form_vector_field(y, xp=jnp, **constants),
+            arrays,
+        ),
+    }
+    results = {}
+    finals = {}
+    for name, (field, params) in fields.items():
+        solve = make_solver(model, field, args.t1, 1e-10, 1e-12)
+        seconds, (final, steps) = time_it(solve, params, y0s, args.repeats)
+        finals[name] = np.asarray(final)
+        results[name] = {
+            "seconds_median": seconds,
+            "mean_steps": float(np.mean(steps)),
+            "total_steps": int(np.sum(steps)),
+        }
+    scale = np.max(np.abs(finals["closed_form"]), axis=0)
+    for name in fields:
+        diff = np.abs(finals[name] - finals["closed_form"]) / scale
+        results[name]["max_scaled_diff_vs_closed_form"] = float(np.max(diff))
+    base = results["closed_form"]["seconds_median"]
+    report = {
+        "benchmark": "eom_overhead",
+        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform()},
+        "device": str(jax.devices()[0]),
+        "jax": jax.__version__,
+        "diffrax": diffrax.__version__,
+        "n": args.n,
+        "t1": args.t1,
+        "rtol": 1e-10,
+        "atol": 1e-12,
+        "repeats": args.repeats,
+        "fields": results,
+        "ratio_autodiff_over_closed_form": results["autodiff"]["seconds_median"] / base,
+        "ratio_hessian_over_closed_form": results["hessian"]["seconds_median"] / base,
+        "ratio_autodiff_over_constant_folded_closed_form": results["autodiff"]["seconds_median"]
+        / results["closed_form_constant_exponents"]["seconds_median"],
+        "goal_ratio": 1.1,
+    }
+    print(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()
