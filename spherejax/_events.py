@@ -1,5 +1,8 @@
 """The conditions that stop a solve: where the model stops applying, and user events.
 
+Lift-off (N = 0, eq. 62), slip (|f| = mu_s N), the singular centre or the edge of the surface's
+domain, and the user's events, in that order.
+
 Each stop is a smooth function of (t, y, model) that is positive while the solve may go on; the
 solve ends where it crosses zero, located by diffrax's event root finding. Its status and a
 sentence naming the reason go into the Trajectory.
@@ -36,6 +39,20 @@ class Stop(NamedTuple):
     reason: str
 
 
+def _liftoff(t, y, model: RollingSphere):
+    return model.normal_force(y)
+
+
+def _slip(t, y, model: RollingSphere):
+    return model.mu_static * model.normal_force(y) - model.friction_force(y)
+
+
+LIFTOFF_STOP = Stop(
+    _liftoff, Status.LIFTOFF, "the normal force N = m (a.n + g n_z) reached zero (eq. 62)"
+)
+SLIP_STOP = Stop(_slip, Status.SLIP, "the friction k m |a_t| reached mu_static N")
+
+
 def _steepness(t, y, model: RollingSphere):
     slope = jnp.abs(model.surface.slope(y[0]))
     return jnp.log(MAX_SLOPE) - jnp.log(jnp.maximum(slope, 1e-300))
@@ -49,6 +66,9 @@ def _domain_edge(t, y, model: RollingSphere):
     return model.surface.domain_margin(y[0])
 
 
+DOMAIN_EDGE_STOP = Stop(
+    _domain_edge, Status.SINGULAR, "the sphere reached the edge of the surface's domain"
+)
 VALIDITY_STOPS = (
     Stop(
         _steepness,
@@ -56,18 +76,39 @@ VALIDITY_STOPS = (
         f"the surface's slope passed {MAX_SLOPE:.0e}: the sphere fell into its singular centre",
     ),
     Stop(_axis, Status.SINGULAR, "the sphere reached the symmetry axis rho = 0"),
-    Stop(_domain_edge, Status.SINGULAR, "the sphere reached the edge of the surface's domain"),
+    DOMAIN_EDGE_STOP,
 )
+EDGE_TOLERANCE = 1e-8
+"""A solve whose step size collapses within this distance (relative to rho0) of the domain's
+edge has reached the edge: every step beyond it met the NaN of the undefined surface, so the
+accepted steps close in on the edge geometrically and the event itself never fires."""
 
 
-def all_stops(events: Sequence[Event]) -> tuple[Stop, ...]:
-    """The validity stops followed by the user's events (status EVENT)."""
+def contact_stops(model: RollingSphere) -> tuple[Stop, ...]:
+    """Lift-off always; slip where the model has a mu_static."""
+    return (LIFTOFF_STOP,) if model.mu_static is None else (LIFTOFF_STOP, SLIP_STOP)
+
+
+def all_stops(model: RollingSphere, events: Sequence[Event]) -> tuple[Stop, ...]:
+    """The contact and validity stops followed by the user's events (status EVENT)."""
     user = tuple(
         Stop(event, Status.EVENT, f"user event {i} changed sign") for i, event in enumerate(events)
     )
-    return VALIDITY_STOPS + user
+    return contact_stops(model) + VALIDITY_STOPS + user
 
 
-def reasons(events: Sequence[Event]) -> tuple[str, ...]:
-    """The sentence of each stop, indexed like `all_stops(events)`."""
-    return tuple(stop.reason for stop in all_stops(events))
+def initial_status(model: RollingSphere, y0: State) -> tuple[Scalar, Scalar]:
+    """The status of a state before any step, and the index of its stop (-1 for none).
+
+    INVALID_INPUT off the domain or non-finite; LIFTOFF where N < 0 already; SLIP where the
+    friction already exceeds mu_static N; SUCCESS where the solve may start.
+    """
+    normal = model.normal_force(y0)
+    status, index = jnp.asarray(Status.SUCCESS), jnp.asarray(-1)
+    if model.mu_static is not None:
+        slips = model.friction_force(y0) > model.mu_static * normal
+        status, index = jnp.where(slips, Status.SLIP, status), jnp.where(slips, 1, index)
+    lifts = normal < 0
+    status, index = jnp.where(lifts, Status.LIFTOFF, status), jnp.where(lifts, 0, index)
+    valid = model.valid_state(y0)
+    return jnp.where(valid, status, Status.INVALID_INPUT), jnp.where(valid, index, -1)

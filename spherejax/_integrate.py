@@ -15,11 +15,11 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from ._events import Event, Stop, all_stops, reasons
+from ._events import DOMAIN_EDGE_STOP, EDGE_TOLERANCE, Event, Stop, all_stops, initial_status
 from ._model import RollingSphere, concrete_values
 from ._status import Status
 from ._trajectory import Trajectory
-from ._types import Array, ArrayLike, Bool, Float, Scalar, State
+from ._types import Array, ArrayLike, Float, Scalar, State
 
 DEFAULT_MAX_STEPS = 1_000_000
 DTMIN_FRACTION = 1e-13
@@ -45,7 +45,6 @@ def _status_from_result(sol: diffrax.Solution, stops: Sequence[Stop]) -> tuple[A
 def _solve_one(
     model: RollingSphere,
     y0: State,
-    valid: Bool[Array, ""],
     ts: Float[Array, " T"],
     t0: Scalar,
     t1: Scalar,
@@ -55,7 +54,7 @@ def _solve_one(
     events: tuple[Event, ...],
 ):
     scales = model.natural_scales(y0)
-    stops = all_stops(events)
+    stops = all_stops(model, events)
 
     def field(t, u, args):
         return model.vector_field(t, u * scales) / scales
@@ -82,33 +81,51 @@ def _solve_one(
         throw=False,
         event=event,
     )
-    t_end = sol.ts[1][0]
+    # Overflowing inputs can make diffrax's first step, and so its time, NaN: nothing was reached.
+    t_end = jnp.where(jnp.isfinite(sol.ts[1][0]), sol.ts[1][0], t0)
     y_end = sol.ys[1][0] * scales
     status, stop_index = _status_from_result(sol, stops)
     reached = ts <= t_end
     samples = jnp.where(reached[:, None], sol.ys[0] * scales, jnp.nan)
+    # diffrax leaves a sample at t0 unwritten (inf) when no step is ever accepted.
+    samples = jnp.where((ts == t0)[:, None], y0, samples)
     finite = jnp.all(jnp.isfinite(samples) | ~reached[:, None]) & jnp.all(jnp.isfinite(y_end))
+    finite = finite & jnp.isfinite(sol.ts[1][0])
     status = jnp.where(finite, status, Status.NONFINITE)
-    status = jnp.where(valid, status, Status.INVALID_INPUT)
-    nan = jnp.full_like(samples, jnp.nan)
-    return (
-        jnp.where(valid, samples, nan),
-        status,
-        jnp.where(valid, t_end, t0),
-        jnp.where(valid, sol.stats["num_steps"], 0),
-        y_end,
-        stop_index,
-    )
+    margin = jnp.abs(model.surface.domain_margin(y_end[0]))
+    at_edge = (status == Status.NONFINITE) & finite & (margin <= EDGE_TOLERANCE * scales[0])
+    status = jnp.where(at_edge, Status.SINGULAR, status)
+    stop_index = jnp.where(at_edge, stops.index(DOMAIN_EDGE_STOP), stop_index)
+    return samples, status, t_end, sol.stats["num_steps"], y_end, stop_index
 
 
 @eqx.filter_jit
-def _solve_batch(model, y0s, valid, ts, t0, t1, rtol, atol, max_steps, events):
-    # Invalid elements are replaced by a valid one for the solve and reported as INVALID_INPUT.
-    substitute = y0s[jnp.argmax(valid)]
-    safe = jnp.where(valid[:, None], y0s, substitute)
-    solve = lambda y, ok: _solve_one(model, y, ok, ts, t0, t1, rtol, atol, max_steps, events)  # noqa: E731
-    samples, status, t_end, steps, y_end, stop_index = jax.vmap(solve)(safe, valid)
-    return samples, status, t_end, steps, jnp.where(valid[:, None], y_end, y0s), stop_index
+def _initial_statuses(model, y0s):
+    return jax.vmap(lambda y: initial_status(model, y))(y0s)
+
+
+@eqx.filter_jit
+def _solve_batch(model, y0s, initial, initial_index, ts, t0, t1, rtol, atol, max_steps, events):
+    """Solve each element that may start; the others keep their initial status, stopped at t0.
+
+    Elements that cannot start are replaced by one that can for the solve, so that they cost no
+    more than it and never perturb the others.
+    """
+    starts = initial == Status.SUCCESS
+    safe = jnp.where(starts[:, None], y0s, y0s[jnp.argmax(starts)])
+    solve = lambda y: _solve_one(model, y, ts, t0, t1, rtol, atol, max_steps, events)  # noqa: E731
+    samples, status, t_end, steps, y_end, stop_index = jax.vmap(solve)(safe)
+    # A stop at t0 keeps the sample at t0 (a lift-off there is physics); invalid input keeps none.
+    kept = (ts <= t0)[None, :, None] & (initial != Status.INVALID_INPUT)[:, None, None]
+    at_start = jnp.where(kept, y0s[:, None, :], jnp.nan)
+    return (
+        jnp.where(starts[:, None, None], samples, at_start),
+        jnp.where(starts, status, initial),
+        jnp.where(starts, t_end, t0),
+        jnp.where(starts, steps, 0),
+        jnp.where(starts[:, None], y_end, y0s),
+        jnp.where(starts, stop_index, initial_index),
+    )
 
 
 def _check_tolerances(rtol: float, atol: float, dtype) -> None:
@@ -165,6 +182,9 @@ def simulate(
     - `rtol`, `atol`: tolerances on the dimensionless state (see `RollingSphere.natural_scales`).
     - `max_steps`: the most steps a solve may take; reaching it gives status MAX_STEPS.
     - `events`: functions `event(t, y, model) -> float`; a sign change stops with status EVENT.
+      The solve also stops, at the root, where the normal force reaches zero (LIFTOFF), where
+      the friction reaches `model.mu_static` N (SLIP), and at a singular point or the edge of the
+      surface's domain (SINGULAR). A state that already lifts off or slips stops at t0.
     - `throw`: raise `SimulationError` if an unbatched solve does not succeed.
 
     **Returns:** a `Trajectory`. Batches never raise: each element carries its own status; an
@@ -190,17 +210,21 @@ def simulate(
     ts = _sample_times(t0, t1, num_points, ts)
 
     batch = y0.reshape(-1, 4)
-    valid = jax.vmap(model.valid_state)(batch)
-    valid_values = concrete_values(valid)
-    if y0.ndim == 1 and valid_values is not None and not valid_values[0]:
+    initial, initial_index = _initial_statuses(model, batch)
+    initial_values = concrete_values(initial)
+    if y0.ndim == 1 and initial_values is not None and initial_values[0] == Status.INVALID_INPUT:
         raise ValueError(
             f"y0={np.asarray(y0)} is not a valid initial state: it must be finite, with rho > 0 "
             "inside the surface's domain."
         )
-    out = _solve_batch(model, batch, valid, ts, t0, t1, rtol, atol, int(max_steps), tuple(events))
+    events = tuple(events)
+    out = _solve_batch(
+        model, batch, initial, initial_index, ts, t0, t1, rtol, atol, int(max_steps), events
+    )
     if y0.ndim == 1:
         out = tuple(x[0] for x in out)
-    traj = Trajectory(model, ts, *out, stop_reasons=reasons(events))
+    reasons = tuple(stop.reason for stop in all_stops(model, events))
+    traj = Trajectory(model, ts, *out, stop_reasons=reasons)
     if throw:
         if y0.ndim != 1:
             raise ValueError("throw=True is for unbatched solves; batches report per element.")

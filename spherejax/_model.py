@@ -1,9 +1,16 @@
-"""The rolling-sphere model: its Lagrangian (eq. 13), energies, angular momentum and vector field.
+"""The rolling-sphere model: its Lagrangian (eq. 13), energies, vector field and contact forces.
 
 Point contact (sphere radius r -> 0, so the centre follows the surface) and no spin about the
 surface normal: the "rubber ball" rolling model, in which the sphere moves tangentially as a
 particle of inertia m(1 + k). A marble that may spin freely about the normal (classical rolling)
 differs at O(1) even as r -> 0 (Routh's problem); this model does not describe that.
+
+Contact forces. Newton along the upward unit normal n gives the physical normal force
+N = m (a.n + g n_z), where a.n depends only on the velocity and the surface's curvature. The static
+friction that rolling needs is f = -k m a_t (the tangential part of the acceleration). The paper's
+Lagrange multiplier of eq. (61) is the constraint force of a particle of inertia m(1 + k) in every
+direction, m ((1 + k) a.n + g n_z): it is not the force the surface exerts, and the two differ by
+k m a.n. Both are reported; the physical N decides lift-off (N < 0) and slip (|f| > mu_s N).
 """
 
 import warnings
@@ -51,6 +58,12 @@ class RollingSphere(eqx.Module):
     - `g`: gravitational acceleration (>= 0), pointing along -z.
     - `m`: mass (> 0).
     - `drag`: an `AbstractDrag` such as `PowerSeriesDrag((c1, c2, ...))` (eq. 44), or None.
+    - `mu_static`: the static friction coefficient; where |f| > mu_static N the solve stops
+      with SLIP. None (default): never checked.
+    - `rolling_resistance`: mu_r >= 0, a force -mu_r N v/|v| (not in the paper), coupled through
+      the normal force. None (default): no resistance.
+    - `resistance_speed`: below this speed the rolling resistance fades linearly,
+      v / sqrt(|v|^2 + v0^2), so that a sphere coming to rest does not chatter (default 1e-3).
     """
 
     surface: AbstractSurface
@@ -58,6 +71,9 @@ class RollingSphere(eqx.Module):
     g: Float[Array, "*batch"]
     m: Float[Array, "*batch"]
     drag: AbstractDrag | None
+    mu_static: Float[Array, "*batch"] | None
+    rolling_resistance: Float[Array, "*batch"] | None
+    resistance_speed: Float[Array, "*batch"]
 
     def __init__(
         self,
@@ -66,12 +82,21 @@ class RollingSphere(eqx.Module):
         g: ArrayLike = 1.0,
         m: ArrayLike = 1.0,
         drag: AbstractDrag | None = None,
+        *,
+        mu_static: ArrayLike | None = None,
+        rolling_resistance: ArrayLike | None = None,
+        resistance_speed: ArrayLike = 1e-3,
     ):
         self.surface = surface
         self.k = jnp.asarray(k, dtype=float)
         self.g = jnp.asarray(g, dtype=float)
         self.m = jnp.asarray(m, dtype=float)
         self.drag = drag
+        self.mu_static = None if mu_static is None else jnp.asarray(mu_static, dtype=float)
+        self.rolling_resistance = (
+            None if rolling_resistance is None else jnp.asarray(rolling_resistance, dtype=float)
+        )
+        self.resistance_speed = jnp.asarray(resistance_speed, dtype=float)
 
     def __check_init__(self):
         if not isinstance(self.surface, AbstractSurface):
@@ -92,6 +117,13 @@ class RollingSphere(eqx.Module):
         _check_parameter(
             "k", self.k, "> -1 (physical spheres have 0 <= k <= 2/3)", lambda v: v > -1
         )
+        if self.mu_static is not None:
+            _check_parameter("mu_static", self.mu_static, ">= 0", lambda v: v >= 0)
+        if self.rolling_resistance is not None:
+            _check_parameter(
+                "rolling_resistance", self.rolling_resistance, ">= 0", lambda v: v >= 0
+            )
+        _check_parameter("resistance_speed", self.resistance_speed, "> 0", lambda v: v > 0)
         k = concrete_values(self.k)
         if k is not None and (np.any(k < 0) or np.any(k > 2 / 3)):
             warnings.warn(
@@ -112,13 +144,27 @@ class RollingSphere(eqx.Module):
         kinetic = 0.5 * self.m * (1 + self.k) * self.speed_squared(q, qdot)
         return kinetic - self.m * self.g * self.surface.height(q[0])
 
+    def damping(self, q: Coords, qdot: Coords) -> Scalar | None:
+        """|F| / |v| of all dissipative forces (drag and rolling resistance); None without any."""
+        if self.drag is None and self.rolling_resistance is None:
+            return None
+        speed_squared = self.speed_squared(q, qdot)
+        total = jnp.zeros_like(speed_squared)
+        if self.drag is not None:
+            total = total + self.drag.damping(_safe_sqrt(speed_squared))
+        if self.rolling_resistance is not None:
+            normal = self._normal_force(q, qdot)
+            regularised = jnp.sqrt(speed_squared + self.resistance_speed**2)
+            total = total + self.rolling_resistance * normal / regularised
+        return total
+
     def generalized_force(self, q: Coords, qdot: Coords) -> Coords | None:
         """Q = -(|F| / |v|) d(|v|^2 / 2)/d(qdot), eqs. (46)-(48); None without dissipation."""
-        if self.drag is None:
+        damping = self.damping(q, qdot)
+        if damping is None:
             return None
         half_speed_squared = jax.grad(lambda v: 0.5 * self.speed_squared(q, v))
-        speed = _safe_sqrt(self.speed_squared(q, qdot))
-        return -self.drag.damping(speed) * half_speed_squared(qdot)
+        return -damping * half_speed_squared(qdot)
 
     def accelerations(self, q: Coords, qdot: Coords) -> Coords:
         """(rhoddot, phiddot) from the Euler–Lagrange equations (eqs. 21-22, 50-51) by autodiff."""
@@ -135,6 +181,60 @@ class RollingSphere(eqx.Module):
         qddot = self.accelerations(q, qdot)
         field = jnp.stack([qdot[0], qddot[0], qdot[1], qddot[1]])
         return jnp.where(self.surface.in_domain(q[0]), field, jnp.nan)
+
+    # -- the embedding in space and the contact forces -------------------------------------------
+
+    def position(self, q: Coords) -> Float[Array, "3"]:
+        """The sphere's centre (x, y, z) = (rho cos phi, rho sin phi, f(rho)), eqs. (3)-(4)."""
+        rho, phi = q[0], q[1]
+        return jnp.stack([rho * jnp.cos(phi), rho * jnp.sin(phi), self.surface.height(rho)])
+
+    def unit_normal(self, q: Coords) -> Float[Array, "3"]:
+        """The upward unit normal (-f' cos phi, -f' sin phi, 1) / sqrt(1 + f'^2)."""
+        slope = self.surface.slope(q[0])
+        return jnp.stack([-slope * jnp.cos(q[1]), -slope * jnp.sin(q[1]), 1.0]) / jnp.sqrt(
+            1 + slope**2
+        )
+
+    def _curvature_acceleration(self, q: Coords, qdot: Coords) -> Float[Array, "3"]:
+        """The part (dJ/dt) qdot of the acceleration a = J qddot + (dJ/dt) qdot, by two jvps."""
+
+        def velocity(coords):
+            return jax.jvp(self.position, (coords,), (qdot,))[1]
+
+        return jax.jvp(velocity, (q,), (qdot,))[1]
+
+    def _normal_parts(self, q: Coords, qdot: Coords) -> tuple[Scalar, Scalar]:
+        """(a.n, n_z); J qddot is tangent, so a.n = ((dJ/dt) qdot).n (velocity and curvature)."""
+        normal = self.unit_normal(q)
+        return self._curvature_acceleration(q, qdot) @ normal, normal[2]
+
+    def _normal_force(self, q: Coords, qdot: Coords) -> Scalar:
+        a_normal, normal_z = self._normal_parts(q, qdot)
+        return self.m * (a_normal + self.g * normal_z)
+
+    def acceleration(self, y: State) -> Float[Array, "3"]:
+        """The acceleration of the centre in space, a = J qddot + (dJ/dt) qdot."""
+        q, qdot = y[0::2], y[1::2]
+        qddot = self.accelerations(q, qdot)
+        tangent = jax.jvp(self.position, (q,), (qddot,))[1]
+        return tangent + self._curvature_acceleration(q, qdot)
+
+    def normal_force(self, y: State) -> Scalar:
+        """The physical normal force N = m (a.n + g n_z); negative means the sphere would leave."""
+        return self._normal_force(y[0::2], y[1::2])
+
+    def normal_force_paper(self, y: State) -> Scalar:
+        """The paper's eq. (61), through the identity m ((1 + k) a.n + g n_z) (finite at f' = 0)."""
+        a_normal, normal_z = self._normal_parts(y[0::2], y[1::2])
+        return self.m * ((1 + self.k) * a_normal + self.g * normal_z)
+
+    def friction_force(self, y: State) -> Scalar:
+        """|f| = k m |a_t|, the static friction that rolling without slipping requires."""
+        accel = self.acceleration(y)
+        normal = self.unit_normal(y[0::2])
+        tangential = accel - (accel @ normal) * normal
+        return self.k * self.m * _safe_sqrt(tangential @ tangential)
 
     # -- observables of a state y = (rho, rhodot, phi, phidot) ------------------------------------
 

@@ -24,15 +24,14 @@ class Status(enum.IntEnum):
 _MESSAGES = {
     Status.SUCCESS: "The solve reached t1.",
     Status.LIFTOFF: (
-        "The normal force reached zero: the sphere leaves the surface (eq. 62) and the "
-        "rolling model no longer applies."
+        "The sphere leaves the surface (N < 0 violates eq. 62): the rolling model no longer "
+        "applies after t_end."
     ),
     Status.SLIP: (
-        "The friction that rolling needs exceeded mu_static times the normal force: the "
-        "sphere starts to slip."
+        "The sphere starts to slip: rolling without slipping no longer applies after t_end."
     ),
     Status.SINGULAR: (
-        "The sphere reached a singular point of the surface or the edge of its domain."
+        "The model stops applying at a singular point or the edge of the surface's domain."
     ),
     Status.MAX_STEPS: (
         "The solver took max_steps steps before reaching t1; the state is that of an earlier "

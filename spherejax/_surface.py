@@ -19,13 +19,17 @@ def _as_float_array(value: ArrayLike) -> Array:
     return jnp.asarray(value, dtype=float)
 
 
+@jax.custom_jvp
 def guarded_power(x: ArrayLike, n: ArrayLike) -> Array:
-    """`x**n` for real `n`, with finite values and gradients wherever it is defined.
+    """`x**n` for real `n`, with finite values and exact derivatives wherever it is defined.
 
     Defined for x > 0 with any n, x < 0 with integer n, and x = 0 with n >= 0 (the value at 0 for
-    n < 0 is inf). Elsewhere (x < 0 with fractional n) the value is NaN with zero gradient. The
-    double-`where` keeps `log` away from non-positive arguments, so gradients in x and n never
-    become NaN through the untaken branch.
+    n < 0 is inf). Elsewhere (x < 0 with fractional n) the value is NaN with zero derivatives.
+    `log` only ever sees positive arguments (the double-`where` trick), and a custom derivative
+    rule, d/dx x**n = n x**n / x and d/dn x**n = log|x| x**n, reuses the value; at x = 0 it
+    applies n x**(n-1) exactly, so derivatives of every order are right there too (the floor
+    of z = (rho - 2)**2 has curvature 2, the apex of a cone slope 1). An infinite derivative
+    (at x = 0 for n < 1, off the domain) is reported as 0.
 
     **Arguments:** `x`, the base; `n`, the exponent (both broadcast).
 
@@ -34,14 +38,50 @@ def guarded_power(x: ArrayLike, n: ArrayLike) -> Array:
     x = jnp.asarray(x)
     n = jnp.asarray(n)
     nonzero = x != 0
-    abs_x = jnp.where(nonzero, jnp.abs(x), 1.0)
-    magnitude = jnp.exp(n * jnp.log(abs_x))
+    magnitude = jnp.exp(n * _log_abs_nonzero(x))
     is_integer = n == jnp.round(n)
     odd = is_integer & (jnp.mod(jnp.round(n), 2) == 1)
     signed = jnp.where((x < 0) & odd, -magnitude, magnitude)
     at_zero = jnp.where(n > 0, 0.0, jnp.where(n == 0, 1.0, jnp.inf))
     value = jnp.where(nonzero, signed, at_zero)
     return jnp.where((x < 0) & ~is_integer, jnp.nan, value)
+
+
+@guarded_power.defjvp
+def _guarded_power_jvp(primals, tangents):
+    x, n = primals
+    dx, dn = tangents
+    value = guarded_power(x, n)
+    # Off the domain (NaN) and at a singular zero base (inf) both derivatives are 0.
+    safe_value = jnp.where(jnp.isfinite(value), value, 0.0)
+    nonzero = x != 0
+    # n x^(n-1) = n x^n / x away from 0 (reusing x^n); at 0 it is n [n == 1], and so on by
+    # _zero_base_power's own rule for every higher order. Both branches are finite, so they are
+    # blended arithmetically (a jnp.where here fails to lower under vmap of a second derivative).
+    away = jnp.asarray(nonzero, dtype=value.dtype)
+    d_dx = away * n * safe_value / jnp.where(nonzero, x, 1.0) + (1 - away) * n * _zero_base_power(
+        x, n - 1
+    )
+    d_dn = safe_value * _log_abs_nonzero(x)  # 0 at x = 0, where log|x| is replaced by 0
+    return value, d_dx * dx + d_dn * dn
+
+
+def _log_abs_nonzero(x: Array) -> Array:
+    """log|x| for x != 0, and 0 at x = 0 (log of a safe 1, never of 0)."""
+    return jnp.log(jnp.abs(jnp.where(x != 0, x, 1.0)))
+
+
+@jax.custom_jvp
+def _zero_base_power(x: Array, n: Array) -> Array:
+    """The finite value of x**n at x = 0, that is [n == 0] (0 in place of inf for n < 0)."""
+    return jnp.where(n == 0, jnp.ones_like(x), jnp.zeros_like(x))
+
+
+@_zero_base_power.defjvp
+def _zero_base_power_jvp(primals, tangents):
+    x, n = primals
+    dx, _ = tangents
+    return _zero_base_power(x, n), n * _zero_base_power(x, n - 1) * dx
 
 
 def power_domain(rho: ArrayLike, h: ArrayLike, n: ArrayLike) -> Bool[Array, "..."]:

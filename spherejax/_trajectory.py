@@ -79,6 +79,21 @@ class Trajectory(eqx.Module):
         return _per_state(self.model.angular_momentum, self.ys)
 
     @property
+    def normal_force(self) -> Array:
+        """The physical normal force N = m (a.n + g n_z); negative means the sphere would leave."""
+        return _per_state(self.model.normal_force, self.ys)
+
+    @property
+    def normal_force_paper(self) -> Array:
+        """The paper's eq. (61): m ((1 + k) a.n + g n_z)."""
+        return _per_state(self.model.normal_force_paper, self.ys)
+
+    @property
+    def friction_force(self) -> Array:
+        """|f| = k m |a_t|, the static friction that rolling requires."""
+        return _per_state(self.model.friction_force, self.ys)
+
+    @property
     def speed(self) -> Array:
         return _per_state(self.model.speed, self.ys)
 
@@ -92,9 +107,12 @@ class Trajectory(eqx.Module):
         codes = np.asarray(self.status)
         if codes.ndim == 0:
             status = Status(int(codes))
-            text = f"{status.name} at t = {float(self.t_end):.10g}: {status.message}"
+            head = f"{status.name} at t = {float(self.t_end):.10g}: "
             index = int(self.stop_index)
-            return text if index < 0 else f"{text} Here {self.stop_reasons[index]}."
+            if index < 0:
+                return head + status.message
+            reason = self.stop_reasons[index]
+            return f"{head}{reason[0].upper()}{reason[1:]}. {status.message}"
         values, counts = np.unique(codes, return_counts=True)
         parts = ", ".join(f"{n} {Status(int(c)).name}" for c, n in zip(values, counts, strict=True))
         return f"{codes.size} solves: {parts}."

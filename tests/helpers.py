@@ -64,3 +64,30 @@ def scipy_reference(y0, t_eval, a, h, n, k, g, coeffs=(), rtol=1e-13, atol=1e-15
     )
     assert sol.success, sol.message
     return sol.y.T
+
+
+def closed_form_contact(y, a, h, n, k, g, m=1.0, coeffs=()):
+    """(N, eq. 61 as printed, |f|) by Newton in space, from the closed-form accelerations.
+
+    The acceleration in cylindrical components, a_rho = rhoddot - rho phidot^2,
+    a_phi = rho phiddot + 2 rhodot phidot, a_z = f' rhoddot + f'' rhodot^2, against the upward
+    normal n = (-f' e_rho + e_z) / sqrt(1 + f'^2): N = m (a.n + g n_z), |f| = k m |a - (a.n) n|.
+    Eq. (61) is the paper's printed form, -(m (1+k)(rhoddot - phidot^2 rho) + psi rhodot)
+    sqrt(1 + f'^2) / f' (the OCR drops the leading minus of eq. 60), singular where f' = 0.
+    """
+    rho, rhodot, phidot = y[0], y[1], y[3]
+    _, rhoddot, _, phiddot = closed_form_vector_field(y, a, h, n, k, g, m, coeffs)
+    x = rho - h
+    slope = a * n * np.power(x, n - 1)
+    curv = a * n * (n - 1) * np.power(x, n - 2)
+    root = np.sqrt(1 + slope**2)
+    accel = np.array([rhoddot - rho * phidot**2, rho * phiddot + 2 * rhodot * phidot, 0.0])
+    accel[2] = slope * rhoddot + curv * rhodot**2
+    normal = np.array([-slope, 0.0, 1.0]) / root
+    a_normal = accel @ normal
+    normal_force = m * (a_normal + g * normal[2])
+    speed = np.sqrt(root**2 * rhodot**2 + rho**2 * phidot**2)
+    psi = sum(c * speed ** (j - 1) for j, c in enumerate(coeffs, start=1))
+    paper = -(m * (1 + k) * (rhoddot - phidot**2 * rho) + psi * rhodot) * root / slope
+    friction = k * m * np.linalg.norm(accel - a_normal * normal)
+    return normal_force, paper, friction

@@ -23,12 +23,13 @@ def _paper_params(case):
 
 
 @pytest.mark.parametrize(
-    "name, friction", [(1, False), (3, False), (4, False), (5, False), (2, True), (4, True)]
+    "name, friction", [(1, False), (3, False), (4, False), (6, False), (2, True), (4, True)]
 )
 def test_short_solves_agree_with_scipy_dop853(name, friction):
+    # (Case 5 lifts off at t = 0.35: tests/test_contact.py compares that with scipy.)
     case = sj.cases.special_case(name, friction=friction)
-    ts = np.linspace(0.0, 20.0, 41)
-    traj = sj.simulate(case.model, case.y0, 20.0, ts=ts, **TIGHT)
+    ts = np.linspace(0.0, 10.0, 41)
+    traj = sj.simulate(case.model, case.y0, 10.0, ts=ts, **TIGHT)
     params, coeffs = _paper_params(case)
     reference = scipy_reference(case.y0, ts, *params, coeffs=coeffs)
     assert traj.status == Status.SUCCESS
@@ -150,7 +151,7 @@ def test_user_event_stops_at_the_root():
     traj = sj.simulate(
         case.model, case.y0, 50.0, events=[lambda t, y, model: y[2] - np.pi], **TIGHT
     )
-    assert traj.status == Status.EVENT and "user event 0" in traj.message
+    assert traj.status == Status.EVENT and "user event 0 changed sign" in traj.message.lower()
     np.testing.assert_allclose(traj.y_end[2], np.pi, rtol=1e-10)
     # The same crossing, located on scipy's dense output.
     from helpers import closed_form_vector_field

@@ -109,3 +109,16 @@ def test_function_surface_with_parameters_and_domain():
     np.testing.assert_allclose(grad.params["depth"], np.log(3.0), rtol=1e-15)
     with pytest.raises(ValueError, match="callable"):
         sj.FunctionSurface(3.0)
+
+
+def test_derivatives_at_a_zero_base_are_exact():
+    valley = sj.PowerSurface(1.0, 2.0, 2.0)  # z = (rho - 2)^2: slope 0, curvature 2 at rho = 2
+    assert float(valley.slope(2.0)) == 0.0 and float(valley.curvature(2.0)) == 2.0
+    cubic = sj.PowerSurface(0.2, 1.8, 3.0)
+    assert float(cubic.curvature(1.8)) == 0.0
+    assert float(jax.grad(jax.grad(jax.grad(guarded_power)))(0.0, 3.0)) == 6.0
+    cone = sj.PowerSurface(1.0, 0.0, 1.0)
+    assert float(cone.slope(0.0)) == 1.0
+    # d/dn x^n -> 0 as x -> 0 for n > 0; derivatives in a, h, n at the floor are finite.
+    grads = jax.grad(lambda p: sj.PowerSurface(*p).height(2.0))(jnp.array([1.0, 2.0, 2.0]))
+    np.testing.assert_array_equal(grads, [0.0, 0.0, 0.0])
