@@ -12,6 +12,7 @@ with a constant integer exponent becomes multiplications). Prints JSON.
 """
 
 import argparse
+import functools
 import json
 import os
 import platform
@@ -70,15 +71,11 @@ def make_solver(model, field, t1, rtol, atol):
     return solve
 
 
-def time_it(solve, params, y0s, repeats):
-    out = solve(params, y0s)  # compile first
-    jax.block_until_ready(out)
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = jax.block_until_ready(solve(params, y0s))
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), out
+def timed(run):
+    """Seconds of one call of `run`, blocked until its result is ready."""
+    start = time.perf_counter()
+    out = jax.block_until_ready(run())
+    return time.perf_counter() - start, out
 
 
 def main():
@@ -103,19 +100,31 @@ def main():
             arrays,
         ),
     }
-    results = {}
-    finals = {}
-    for name, (field, params) in fields.items():
-        solve = make_solver(model, field, args.t1, 1e-10, 1e-12)
-        seconds, (final, steps) = time_it(solve, params, y0s, args.repeats)
+    runs = {
+        name: functools.partial(make_solver(model, field, args.t1, 1e-10, 1e-12), params, y0s)
+        for name, (field, params) in fields.items()
+    }
+    # The library's own entry point, with its stop conditions (lift-off, singular centre, ...).
+    runs["simulate"] = lambda: sj.simulate(model, y0s, args.t1, num_points=2)
+    outputs = {name: jax.block_until_ready(run()) for name, run in runs.items()}  # compile
+    # Round-robin repeats, so that the machine's noise falls on every field alike.
+    times = {name: [] for name in runs}
+    for _ in range(args.repeats):
+        for name, run in runs.items():
+            seconds, outputs[name] = timed(run)
+            times[name].append(seconds)
+    results, finals = {}, {}
+    for name, out in outputs.items():
+        final, steps = (out.y_end, out.num_steps) if name == "simulate" else out
         finals[name] = np.asarray(final)
         results[name] = {
-            "seconds_median": seconds,
+            "seconds_median": statistics.median(times[name]),
             "mean_steps": float(np.mean(steps)),
             "total_steps": int(np.sum(steps)),
         }
+    results["simulate"]["statuses"] = outputs["simulate"].message
     scale = np.max(np.abs(finals["closed_form"]), axis=0)
-    for name in fields:
+    for name in finals:
         diff = np.abs(finals[name] - finals["closed_form"]) / scale
         results[name]["max_scaled_diff_vs_closed_form"] = float(np.max(diff))
     base = results["closed_form"]["seconds_median"]
@@ -135,6 +144,7 @@ def main():
         "ratio_hessian_over_closed_form": results["hessian"]["seconds_median"] / base,
         "ratio_autodiff_over_constant_folded_closed_form": results["autodiff"]["seconds_median"]
         / results["closed_form_constant_exponents"]["seconds_median"],
+        "ratio_simulate_over_closed_form": results["simulate"]["seconds_median"] / base,
         "goal_ratio": 1.1,
     }
     print(json.dumps(report, indent=2))

@@ -101,7 +101,8 @@ def test_slip_stops_where_friction_reaches_mu_n():
     np.testing.assert_allclose(model.friction_force(y), mu * model.normal_force(y), rtol=1e-9)
     # Starting already beyond mu_static: SLIP at t0.
     tight = sj.RollingSphere(case.model.surface, k=0.4, g=1.0, mu_static=0.5 * ratio[0])
-    assert sj.simulate(tight, case.y0, 1.0).status == Status.SLIP
+    at_start = sj.simulate(tight, case.y0, 10.0, num_points=4001, rtol=1e-12, atol=1e-14)
+    assert at_start.status == Status.SLIP and float(at_start.t_end) == 0.0
 
 
 def test_rolling_resistance_dissipates_mu_n_v():
