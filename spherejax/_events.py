@@ -103,12 +103,15 @@ def initial_status(model: RollingSphere, y0: State) -> tuple[Scalar, Scalar]:
     INVALID_INPUT off the domain or non-finite; LIFTOFF where N < 0 already; SLIP where the
     friction already exceeds mu_static N; SUCCESS where the solve may start.
     """
+    stops = contact_stops(model)
     normal = model.normal_force(y0)
     status, index = jnp.asarray(Status.SUCCESS), jnp.asarray(-1)
     if model.mu_static is not None:
         slips = model.friction_force(y0) > model.mu_static * normal
-        status, index = jnp.where(slips, Status.SLIP, status), jnp.where(slips, 1, index)
+        status = jnp.where(slips, Status.SLIP, status)
+        index = jnp.where(slips, stops.index(SLIP_STOP), index)
     lifts = normal < 0
-    status, index = jnp.where(lifts, Status.LIFTOFF, status), jnp.where(lifts, 0, index)
+    status = jnp.where(lifts, Status.LIFTOFF, status)
+    index = jnp.where(lifts, stops.index(LIFTOFF_STOP), index)
     valid = model.valid_state(y0)
     return jnp.where(valid, status, Status.INVALID_INPUT), jnp.where(valid, index, -1)

@@ -49,6 +49,27 @@ def relative_error(actual, expected):
     return np.max(np.abs(actual - expected) / np.maximum(np.abs(expected), 1e-300))
 
 
+def scipy_event_time(y0, t1, event, a, h, n, k, g, coeffs=(), rtol=1e-13, atol=1e-15):
+    """The first root of `event(t, y)` along the closed-form solution (scipy DOP853, float64)."""
+    from scipy.integrate import solve_ivp
+
+    def terminal(t, y):
+        return event(t, y)
+
+    terminal.terminal = True
+    sol = solve_ivp(
+        lambda t, y: closed_form_vector_field(y, a, h, n, k, g, coeffs=coeffs),
+        (0.0, t1),
+        np.asarray(y0, dtype=float),
+        method="DOP853",
+        events=terminal,
+        rtol=rtol,
+        atol=atol,
+    )
+    assert sol.success and sol.t_events[0].size, sol.message
+    return sol.t_events[0][0]
+
+
 def scipy_reference(y0, t_eval, a, h, n, k, g, coeffs=(), rtol=1e-13, atol=1e-15):
     """The closed-form field integrated by scipy's DOP853 in float64."""
     from scipy.integrate import solve_ivp

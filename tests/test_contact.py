@@ -4,8 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import SURFACES, closed_form_contact, closed_form_vector_field
-from scipy.integrate import solve_ivp
+from helpers import SURFACES, closed_form_contact, scipy_event_time
 
 import spherejax as sj
 from spherejax import Status
@@ -67,21 +66,8 @@ def test_mid_flight_liftoff_is_the_root_of_n():
     assert traj.status == Status.LIFTOFF
     np.testing.assert_allclose(traj.model.normal_force(traj.y_end), 0.0, atol=1e-9)
     params = (-1.0, 0.0, -1.0, 0.0, 1.0)
-
-    def normal(t, y):
-        return closed_form_contact(y, *params)[0]
-
-    normal.terminal = True
-    sol = solve_ivp(
-        lambda t, y: closed_form_vector_field(y, *params),
-        (0.0, 10.0),
-        np.asarray(case.y0),
-        method="DOP853",
-        events=normal,
-        rtol=1e-13,
-        atol=1e-15,
-    )
-    np.testing.assert_allclose(traj.t_end, sol.t_events[0][0], rtol=1e-9)
+    root = scipy_event_time(case.y0, 10.0, lambda t, y: closed_form_contact(y, *params)[0], *params)
+    np.testing.assert_allclose(traj.t_end, root, rtol=1e-9)
     assert 0 < float(traj.t_end) < 1
 
 

@@ -7,10 +7,9 @@ import warnings
 
 import jax.numpy as jnp
 import numpy as np
-from helpers import closed_form_vector_field
+from helpers import scipy_event_time
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from scipy.integrate import solve_ivp
 
 import spherejax as sj
 from spherejax import Status
@@ -27,17 +26,8 @@ def test_case_7_falls_into_the_centre_at_the_slope_root():
     def steep(t, y):
         return np.log(MAX_SLOPE) - np.log(abs(a * n * (y[0] - h) ** (n - 1)))
 
-    steep.terminal = True
-    sol = solve_ivp(
-        lambda t, y: closed_form_vector_field(y, a, h, n, 0.5, 1.0),
-        (0, case.t1),
-        np.asarray(case.y0),
-        method="DOP853",
-        events=steep,
-        rtol=1e-12,
-        atol=1e-14,
-    )
-    np.testing.assert_allclose(traj.t_end, sol.t_events[0][0], rtol=1e-6)
+    root = scipy_event_time(case.y0, case.t1, steep, a, h, n, 0.5, 1.0, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(traj.t_end, root, rtol=1e-6)
     assert np.all(np.isnan(traj.ys[np.asarray(traj.t) > float(traj.t_end)]))
 
 

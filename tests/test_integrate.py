@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import closed_form_energy, scipy_reference
+from helpers import closed_form_energy, scipy_event_time, scipy_reference
 
 import spherejax as sj
 from spherejax import Status
@@ -154,24 +154,9 @@ def test_user_event_stops_at_the_root():
     assert traj.status == Status.EVENT and "user event 0 changed sign" in traj.message.lower()
     np.testing.assert_allclose(traj.y_end[2], np.pi, rtol=1e-10)
     # The same crossing, located on scipy's dense output.
-    from helpers import closed_form_vector_field
-    from scipy.integrate import solve_ivp
-
-    def crossing(t, y):
-        return y[2] - np.pi
-
-    crossing.terminal = True
     params, _ = _paper_params(case)
-    sol = solve_ivp(
-        lambda t, y: closed_form_vector_field(y, *params),
-        (0, 50),
-        np.asarray(case.y0),
-        method="DOP853",
-        events=crossing,
-        rtol=1e-13,
-        atol=1e-15,
-    )
-    np.testing.assert_allclose(traj.t_end, sol.t_events[0][0], rtol=1e-9)
+    root = scipy_event_time(case.y0, 50.0, lambda t, y: y[2] - np.pi, *params)
+    np.testing.assert_allclose(traj.t_end, root, rtol=1e-9)
 
 
 def test_float32_at_a_float64_tolerance_raises():
