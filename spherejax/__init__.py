@@ -5,7 +5,9 @@ on an axisymmetric surface z = f(rho) (point contact, no spin about the normal) 
 optionally with air drag that is a power series in speed.
 """
 
+from . import analysis as analysis
 from . import cases as cases
+from . import kepler as kepler
 from ._drag import AbstractDrag as AbstractDrag
 from ._drag import PowerSeriesDrag as PowerSeriesDrag
 from ._integrate import SimulationError as SimulationError

@@ -110,6 +110,13 @@ class AbstractSurface(eqx.Module):
         """Whether the surface is defined, with a finite slope, at a scalar radius."""
         return jnp.isfinite(self.height(rho)) & jnp.isfinite(self.slope(rho))
 
+    def inner_edge(self) -> Scalar:
+        """The smallest radius the sphere can reach: the axis (0) unless the surface ends before.
+
+        Orbit analysis treats reaching it as falling in.
+        """
+        return jnp.asarray(0.0)
+
     def domain_margin(self, rho: Scalar) -> Scalar:
         """A smooth function that is positive inside the domain and crosses zero at its edge.
 
@@ -144,6 +151,11 @@ class PowerSurface(AbstractSurface):
         slope_defined = power_domain(rho, self.h, self.n - 1) | (self.n == 0)
         return power_domain(rho, self.h, self.n) & slope_defined
 
+    def inner_edge(self) -> Scalar:
+        """h where the surface ends or is singular there (fractional or negative n), else 0."""
+        ends = (self.n != jnp.round(self.n)) | (self.n < 0)
+        return jnp.where(ends & (self.h > 0), self.h, 0.0)
+
     def domain_margin(self, rho: Scalar) -> Scalar:
         """rho - h for fractional n (defined for rho > h only), else 1 (no edge)."""
         return jnp.where(self.n == jnp.round(self.n), 1.0, rho - self.h)
@@ -175,6 +187,11 @@ class PowerSumSurface(AbstractSurface):
     def in_domain(self, rho: Scalar) -> Bool[Array, ""]:
         ok = power_domain(rho, self.h, self.n) & power_domain(rho, self.h, self.n - 1)
         return jnp.all(ok | (self.n == 0))
+
+    def inner_edge(self) -> Scalar:
+        """h where a term ends or is singular there (fractional or negative n), else 0."""
+        ends = jnp.any((self.n != jnp.round(self.n)) | (self.n < 0))
+        return jnp.where(ends & (self.h > 0), self.h, 0.0)
 
     def domain_margin(self, rho: Scalar) -> Scalar:
         """rho - h if any exponent is fractional, else 1 (no edge)."""

@@ -1,0 +1,258 @@
+"""Orbit analysis without integration: effective potential, turning points, periods, separatrices.
+
+Without drag, E and L_z are conserved, and the radial motion obeys (eqs. 29-31 generalised)
+
+    m (1 + k) (1 + f'^2) rhodot^2 / 2 = E - V_eff(rho),
+    V_eff(rho) = (1 + k) L_z^2 / (2 m rho^2) + m g f(rho),
+
+which is exact: the factor (1 + f'^2) only rescales time, so the turning points and the bound,
+falling or escaping character follow from E - V_eff alone, and periods and the apsidal angle are
+quadratures. Roots are bracketed on a geometric grid and refined by bisection (optimistix); the
+quadratures substitute rho = rho_min + (rho_max - rho_min)(1 - cos u)/2, which removes the
+inverse-square-root endpoint singularities, and use Gauss-Legendre nodes in u.
+
+Precision: E - V_eff is a difference, so for nearly circular orbits it loses digits. The
+quadratures agree with integration to 1e-6 and better down to a radial amplitude of about 1e-3
+of rho, lose accuracy below it (4e-5 at 1e-4), and return nan where the difference can no longer
+be resolved; `small_oscillation_apsidal_angle` is the answer there.
+"""
+
+import enum
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from ._model import RollingSphere
+from ._types import Array, ArrayLike, Scalar, State
+
+_GRID = 2048  # points per geometric grid
+_NODES, _WEIGHTS = np.polynomial.legendre.leggauss(160)
+
+
+class Motion(enum.IntEnum):
+    """The fate of a frictionless orbit: BOUND, FALLS (reaches the inner edge) or ESCAPES."""
+
+    BOUND = 0
+    FALLS = 1
+    ESCAPES = 2
+
+
+def effective_potential(model: RollingSphere, rho: ArrayLike, Lz: ArrayLike) -> Array:
+    """V_eff(rho) = (1 + k) L_z^2 / (2 m rho^2) + m g f(rho), eq. (31) for any surface."""
+    rho = jnp.asarray(rho, dtype=float)
+    height = jnp.vectorize(model.surface.height)(rho)
+    return (1 + model.k) * jnp.asarray(Lz) ** 2 / (
+        2 * model.m * rho**2
+    ) + model.m * model.g * height
+
+
+def effective_potential_criterion(model: RollingSphere, rho: ArrayLike) -> Array:
+    """f'(rho)^2, eq. (28): the radial inertia is that of a flat plane where it is << 1."""
+    return jnp.vectorize(model.surface.slope)(jnp.asarray(rho, dtype=float)) ** 2
+
+
+def _excess(model: RollingSphere, y0: State):
+    """D(rho) = E - V_eff(rho), which is m (1 + k)(1 + f'^2) rhodot^2 / 2 along the orbit."""
+    energy, lz = model.energy(y0), model.angular_momentum(y0)
+    return lambda rho: energy - effective_potential(model, rho, lz)
+
+
+def _inward_grid(rho0: Scalar, edge: Scalar) -> Array:
+    """Radii from just below rho0 down to just above the inner edge, decreasing."""
+    span = rho0 - edge
+    near_start = rho0 - span * jnp.geomspace(1e-13, 0.5, _GRID)
+    near_edge = edge + span * jnp.geomspace(0.5, 1e-15, _GRID)[1:]
+    return jnp.concatenate([near_start, near_edge])
+
+
+def _outward_grid(rho0: Scalar) -> Array:
+    """Radii from just above rho0 out to 1e12 rho0, increasing."""
+    return rho0 * (1 + jnp.geomspace(1e-13, 1e12, 2 * _GRID))
+
+
+def _bisect(fn, lower: Scalar, upper: Scalar) -> Scalar:
+    """A root of fn in [lower, upper] by bisection (optimistix), orienting fn to rise across it.
+
+    Where fn does not change sign, the result is an end of the interval (callers mask it).
+    """
+    rising = fn(lower) <= fn(upper)
+    solver = optx.Bisection(rtol=0.0, atol=1e-15 * jnp.maximum(jnp.abs(upper), 1e-300), flip=False)
+    sol = optx.root_find(
+        lambda r, _: jnp.where(rising, fn(r), -fn(r)),
+        solver,
+        0.5 * (lower + upper),
+        options={"lower": lower, "upper": upper},
+        throw=False,
+        max_steps=256,
+    )
+    return sol.value
+
+
+def _first_root(fn, start: Scalar, grid: Array, probe: Scalar) -> tuple[Scalar, Array]:
+    """The first sign change of fn (from >= 0 to < 0) along grid from start, by bisection.
+
+    Besides the grid, fn is probed at `probe` (the top of the effective potential's barrier), so
+    that a narrow dip below zero between grid points (an orbit just beyond a separatrix grazes
+    the barrier) is not missed.
+
+    **Returns:** (root, found); the root is nan where fn never turns negative.
+    """
+    values = jax.vmap(fn)(grid)
+    negative = values < 0
+    index = jnp.argmax(negative)
+    distance = jnp.abs(grid - start)
+    first = jnp.where(jnp.any(negative), distance[index], jnp.inf)
+    probe_first = jnp.where(fn(probe) < 0, jnp.abs(probe - start), jnp.inf)
+    found = jnp.isfinite(jnp.minimum(first, probe_first))
+    outside = jnp.where(probe_first < first, probe, grid[index])
+    before = jnp.sum(distance < jnp.abs(outside - start)) - 1  # last grid point before it
+    inside = jnp.where(before >= 0, grid[jnp.maximum(before, 0)], start)
+    root = _bisect(fn, jnp.minimum(inside, outside), jnp.maximum(inside, outside))
+    return jnp.where(found, root, jnp.nan), found
+
+
+def _threshold(model: RollingSphere, rho0: Scalar, rhodot0: Scalar):
+    """W(rho): the phidot0^2 at which E = V_eff(rho) for a start at (rho0, rhodot0).
+
+    With w = phidot0^2, E - V_eff(rho) = m (1 + k) rho0^2 (rho0^2 / rho^2 - 1) (W(rho) - w) / 2, so
+    inside rho0 the sign of E - V_eff is that of W - w, and outside it the opposite.
+    """
+    start = jnp.stack([rho0, rhodot0, jnp.zeros_like(rho0), jnp.zeros_like(rho0)])
+    base = model.energy(start)
+    mk = model.m * (1 + model.k)
+
+    def threshold(rho):
+        numerator = 2 * (base - model.m * model.g * model.surface.height(rho)) * rho**2
+        return numerator / (mk * rho0**2 * (rho0**2 - rho**2))
+
+    return threshold
+
+
+def _barriers(model: RollingSphere, rho0: Scalar, rhodot0: Scalar):
+    """The grids and the barrier tops (min of W inside rho0, max of W outside), and W."""
+    threshold = _threshold(model, rho0, rhodot0)
+    inward = _inward_grid(rho0, model.surface.inner_edge())
+    outward = _outward_grid(rho0)
+    inner_values = jax.vmap(threshold)(inward)
+    outer_values = jax.vmap(threshold)(outward)
+    inner = _extremum(threshold, inward, jnp.argmin(inner_values))
+    outer = _extremum(threshold, outward, jnp.argmax(outer_values))
+    return threshold, (inward, inner), (outward, outer, outer_values)
+
+
+def turning_points(model: RollingSphere, y0: ArrayLike) -> tuple[Array, Array]:
+    """(rho_min, rho_max) of the frictionless orbit through y0, from E - V_eff = 0.
+
+    rho_min is nan where the sphere falls into the inner edge (a singular centre or the end of
+    the surface's domain), rho_max is inf where it escapes. A starting point with rhodot0 = 0 is
+    itself a turning point.
+    """
+    y0 = jnp.asarray(y0, dtype=float)
+    excess = _excess(model, y0)
+    rho0 = y0[0]
+    _, (inward, inner), (outward, outer, _) = _barriers(model, rho0, y0[1])
+    rho_min, _ = _first_root(excess, rho0, inward, inner)
+    rho_max, found = _first_root(excess, rho0, outward, outer)
+    return rho_min, jnp.where(found, rho_max, jnp.inf)
+
+
+def classify(model: RollingSphere, y0: ArrayLike) -> Array:
+    """`Motion` code of the frictionless orbit through y0 (FALLS before ESCAPES), no integration."""
+    rho_min, rho_max = turning_points(model, y0)
+    code = jnp.where(jnp.isinf(rho_max), Motion.ESCAPES, Motion.BOUND)
+    return jnp.where(jnp.isnan(rho_min), Motion.FALLS, code)
+
+
+def _quadrature(model: RollingSphere, y0: ArrayLike, weight) -> Array:
+    """2 * integral of weight(rho) / |rhodot(rho)| over [rho_min, rho_max]; nan if not bound."""
+    y0 = jnp.asarray(y0, dtype=float)
+    rho_min, rho_max = turning_points(model, y0)
+    excess = _excess(model, y0)
+    u = jnp.pi * (jnp.asarray(_NODES) + 1) / 2
+    span = rho_max - rho_min
+    rho = rho_min + span * (1 - jnp.cos(u)) / 2
+    slope = jax.vmap(model.surface.slope)(rho)
+    inertia = model.m * (1 + model.k) * (1 + slope**2)
+    speed = jnp.sqrt(2 * jnp.maximum(jax.vmap(excess)(rho), 0.0) / inertia)
+    integrand = weight(rho) * (span * jnp.sin(u) / 2) / speed
+    value = 2 * (jnp.pi / 2) * jnp.sum(jnp.asarray(_WEIGHTS) * integrand)
+    bound = jnp.isfinite(rho_min) & jnp.isfinite(rho_max) & jnp.isfinite(value)
+    return jnp.where(bound, value, jnp.nan)
+
+
+def radial_period(model: RollingSphere, y0: ArrayLike) -> Array:
+    """The time from one apocentre to the next, 2 * integral of d rho / |rhodot|."""
+    return _quadrature(model, y0, lambda rho: jnp.ones_like(rho))
+
+
+def apsidal_angle(model: RollingSphere, y0: ArrayLike) -> Array:
+    """phi swept from one apocentre to the next, 2 * integral of phidot / |rhodot| d rho."""
+    lz = model.angular_momentum(jnp.asarray(y0, dtype=float))
+    return _quadrature(model, y0, lambda rho: lz / (model.m * rho**2))
+
+
+def circular_phidot(model: RollingSphere, rho: ArrayLike) -> Array:
+    """|phidot| of the circular orbit at rho: rho phidot^2 = g f'/(1 + k); nan where f' <= 0."""
+    slope = jnp.vectorize(model.surface.slope)(jnp.asarray(rho, dtype=float))
+    square = model.g * slope / ((1 + model.k) * rho)
+    return jnp.where(square > 0, jnp.sqrt(jnp.where(square > 0, square, 1.0)), jnp.nan)
+
+
+def circular_orbit_stable(model: RollingSphere, rho: ArrayLike) -> Array:
+    """Whether the circular orbit at rho is stable: V_eff'' > 0, i.e. 3 + rho f''/f' > 0."""
+    rho = jnp.asarray(rho, dtype=float)
+    slope = jnp.vectorize(model.surface.slope)(rho)
+    curvature = jnp.vectorize(model.surface.curvature)(rho)
+    return (slope > 0) & (3 * slope + rho * curvature > 0)
+
+
+def small_oscillation_apsidal_angle(model: RollingSphere, rho: ArrayLike) -> Array:
+    """The apsidal angle of near-circular orbits at rho: 2 pi sqrt((1 + f'^2) / (3 + rho f''/f')).
+
+    Derivation: with L_z^2 = m^2 rho^4 phidot_c^2 and rho phidot_c^2 = g f'/(1 + k),
+    V_eff'' = m (1 + k) phidot_c^2 (3 + rho f''/f'), so radial oscillations have
+    kappa^2 = V_eff'' / (m (1 + k)(1 + f'^2)), and the angle is 2 pi phidot_c / kappa.
+    """
+    rho = jnp.asarray(rho, dtype=float)
+    slope = jnp.vectorize(model.surface.slope)(rho)
+    curvature = jnp.vectorize(model.surface.curvature)(rho)
+    return 2 * jnp.pi * jnp.sqrt((1 + slope**2) / (3 + rho * curvature / slope))
+
+
+def _extremum(fn, grid: Array, index: Array) -> Array:
+    """Where fn' vanishes between the neighbours of grid[index] (grid[index] at the grid's ends)."""
+    last = grid.shape[0] - 1
+    a, b = grid[jnp.maximum(index - 1, 0)], grid[jnp.minimum(index + 1, last)]
+    extremum = _bisect(jax.grad(fn), jnp.minimum(a, b), jnp.maximum(a, b))
+    return jnp.where((index > 0) & (index < last), extremum, grid[index])
+
+
+def critical_phidot(
+    model: RollingSphere, rho0: ArrayLike, rhodot0: ArrayLike = 0.0
+) -> tuple[Array, Array]:
+    """(phidot_fall, phidot_escape): the separatrices in |phidot0| for a start at (rho0, rhodot0).
+
+    With w = phidot0^2, E - V_eff(rho) = A - m g f(rho) + m (1 + k) rho0^2 w (1 - rho0^2/rho^2) / 2,
+    where A is the energy at w = 0. Inside rho0 it falls with w, outside it grows, so the sphere
+    falls in iff w < min over (edge, rho0) of W(rho), the w at which E = V_eff(rho) (the highest
+    barrier of V_eff), and escapes iff w > sup over (rho0, inf] of W (the limit at infinity
+    included). The extremum of W is found on a geometric grid and refined by bisection on W'.
+
+    **Returns:** phidot_fall, nan where the sphere cannot fall in with L_z != 0 (the inner edge
+    is the axis, guarded by the centrifugal barrier); phidot_escape, nan where it can never
+    escape (f grows without bound), 0 where any phidot0 escapes.
+    """
+    rho0 = jnp.asarray(rho0, dtype=float)
+    rhodot0 = jnp.asarray(rhodot0, dtype=float)
+    threshold, (_, inner), (_, outer, values) = _barriers(model, rho0, rhodot0)
+    fall = jnp.where(
+        model.surface.inner_edge() > 0, jnp.sqrt(jnp.maximum(threshold(inner), 0.0)), jnp.nan
+    )
+    escape = threshold(outer)
+    far = values[-1]
+    converged = jnp.abs(far - values[-2]) <= 1e-6 * jnp.maximum(jnp.abs(far), 1e-300)
+    bounded = (jnp.argmax(values) < values.shape[0] - 1) | converged
+    escape = jnp.where(bounded, jnp.sqrt(jnp.maximum(escape, 0.0)), jnp.nan)
+    return fall, escape
