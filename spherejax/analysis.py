@@ -188,9 +188,49 @@ def radial_period(model: RollingSphere, y0: ArrayLike) -> Array:
 
 
 def apsidal_angle(model: RollingSphere, y0: ArrayLike) -> Array:
-    """phi swept from one apocentre to the next, 2 * integral of phidot / |rhodot| d rho."""
+    """phi swept from one apocentre to the next, 2 * integral of phidot / |rhodot| d rho.
+
+    Signed like phidot (L_z); 2 pi for a closed Kepler ellipse, 2 pi sqrt(2/3) near-circular on a
+    cone.
+    """
     lz = model.angular_momentum(jnp.asarray(y0, dtype=float))
     return _quadrature(model, y0, lambda rho: lz / (model.m * rho**2))
+
+
+def measure_orbit(
+    model: RollingSphere, y0: ArrayLike, *, rtol: float = 1e-12, atol: float = 1e-14
+) -> dict[str, Array]:
+    """The apsides, radial period and apsidal angle of the orbit through y0, by integration.
+
+    The check on the quadratures: start at the apocentre (same E and L_z), integrate with
+    `simulate` to the next pericentre and apocentre (events on rhodot, armed after a quarter and
+    three quarters of the quadrature's period), and read rho, t and phi there.
+
+    **Returns:** a dict with rho_min, rho_max, radial_period, apsidal_angle (nan if not bound).
+    """
+    from ._integrate import simulate  # the quadratures themselves never integrate
+    from ._status import Status
+
+    y0 = jnp.asarray(y0, dtype=float)
+    keys = ("rho_min", "rho_max", "radial_period", "apsidal_angle")
+    period = radial_period(model, y0)
+    if not bool(jnp.isfinite(period)):
+        return dict.fromkeys(keys, jnp.asarray(jnp.nan))
+    _, rho_max = turning_points(model, y0)
+    lz = model.angular_momentum(y0)
+    start = jnp.stack([rho_max, 0.0, 0.0, lz / (model.m * rho_max**2)])
+
+    def next_turn(gate, sign):
+        def turn(t, y, m):
+            return jnp.where(t < gate, 1.0, sign * y[1])
+
+        traj = simulate(model, start, 2 * period, num_points=2, events=[turn], rtol=rtol, atol=atol)
+        ok = traj.status == Status.EVENT
+        return jnp.where(ok, traj.t_end, jnp.nan), jnp.where(ok, traj.y_end, jnp.nan)
+
+    _, pericentre = next_turn(0.25 * period, -1.0)
+    t_apo, apocentre = next_turn(0.75 * period, 1.0)
+    return dict(zip(keys, (pericentre[0], apocentre[0], t_apo, apocentre[2]), strict=True))
 
 
 def circular_phidot(model: RollingSphere, rho: ArrayLike) -> Array:

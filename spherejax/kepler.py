@@ -137,9 +137,10 @@ class KeplerOrbit(eqx.Module):
 def keplerian_deviation(model: RollingSphere, y0: ArrayLike, GM: ArrayLike) -> tuple[Array, Array]:
     """(precession per radial period, period / Kepler period - 1) of the orbit through y0.
 
-    Both come from the quadratures of `spherejax.analysis`; Kepler's period uses the Newtonian
+    Both come from the quadratures of `spherejax.analysis`; the precession is |apsidal angle| - 2 pi
+    (positive: the apsides advance in the sense of motion), and Kepler's period uses the Newtonian
     semi-major axis of the state about GM.
     """
-    precession = analysis.apsidal_angle(model, y0) - 2 * jnp.pi
+    precession = jnp.abs(analysis.apsidal_angle(model, y0)) - 2 * jnp.pi
     kepler_period = orbital_elements(GM, y0).period
     return precession, analysis.radial_period(model, y0) / kepler_period - 1

@@ -56,3 +56,27 @@ def trajectory_3d(traj: Trajectory, title: str | None = None, resolution: int = 
     ax.set_zlabel("z [m]")
     ax.set_title(title or f"trajectory on the surface, t = {float(traj.t_end):.4g} s")
     return fig
+
+
+def keplerian_deviation(
+    ls, precession, period_error, measured_precession=None, measured_period_error=None
+) -> Figure:
+    """How Keplerian the gravity well is: |precession| and |period error| against l (eq. 40).
+
+    **Arguments:** `ls`, the periapses in units of sqrt(GM/g); `precession` (rad per radial
+    period) and `period_error` (relative to Kepler's third law) from quadrature; optionally the
+    same measured by integration, drawn as markers. Returns the figure.
+    """
+    fig = Figure(figsize=(6, 4.5))
+    ax = fig.add_subplot()
+    ax.loglog(ls, np.abs(precession), "-", color="C0", label="precession per orbit [rad]")
+    ax.loglog(ls, np.abs(period_error), "-", color="C1", label="|T / T_Kepler - 1|")
+    if measured_precession is not None:
+        ax.loglog(ls, np.abs(measured_precession), "o", color="C0", label="precession, integrated")
+    if measured_period_error is not None:
+        ax.loglog(ls, np.abs(measured_period_error), "s", color="C1", label="period, integrated")
+    ax.set_xlabel(r"$l = \rho_{min} / \sqrt{GM/g}$")
+    ax.set_ylabel("deviation from Kepler")
+    ax.set_title("the gravity well z = -GM/(g rho): how Keplerian")
+    ax.legend()
+    return fig

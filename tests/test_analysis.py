@@ -1,4 +1,4 @@
-"""Orbit analysis against accurate simulation (apocentre events), closed forms and the separatrix."""
+"""Orbit analysis against accurate simulation (apocentre events), closed forms, separatrices."""
 
 import jax.numpy as jnp
 import numpy as np
@@ -19,39 +19,19 @@ ORBITS = [
 ]
 
 
-def _apocentre_start(model, y0):
-    """The state at the apocentre of the orbit through y0: same E and L_z (D(rho_max) = 0)."""
-    _, rho_max = analysis.turning_points(model, y0)
-    lz = model.angular_momentum(y0)
-    return jnp.array([rho_max, 0.0, 0.0, lz / (model.m * rho_max**2)])
-
-
-def _next_turn(model, y_start, gate, sign, t1):
-    """Integrate to the first sign change of sign * rhodot after t = gate."""
-
-    def turn(t, y, m):
-        return jnp.where(t < gate, 1.0, sign * y[1])
-
-    traj = sj.simulate(model, y_start, t1, num_points=2, events=[turn], **TIGHT)
-    assert traj.status == Status.EVENT, traj.message
-    return traj
-
-
 @pytest.mark.parametrize("name, case", ORBITS, ids=[name for name, _ in ORBITS])
 def test_quadratures_match_simulation_to_1e_6(name, case):
     model, y0 = case.model, case.y0
-    rho_min, rho_max = (float(v) for v in analysis.turning_points(model, y0))
-    period = float(analysis.radial_period(model, y0))
-    angle = float(analysis.apsidal_angle(model, y0))
-    start = _apocentre_start(model, y0)
-    # Apocentre -> pericentre (rhodot turns positive after T/4) -> apocentre (negative after 3T/4).
-    peri = _next_turn(model, start, 0.25 * period, -1.0, 2 * period)
-    apo = _next_turn(model, start, 0.75 * period, 1.0, 2 * period)
-    np.testing.assert_allclose(peri.y_end[0], rho_min, rtol=1e-6)
-    np.testing.assert_allclose(float(peri.t_end), period / 2, rtol=1e-6)
-    np.testing.assert_allclose(apo.y_end[0], rho_max, rtol=1e-6)
-    np.testing.assert_allclose(float(apo.t_end), period, rtol=1e-6)
-    np.testing.assert_allclose(float(apo.y_end[2]), angle, rtol=1e-6)
+    rho_min, rho_max = analysis.turning_points(model, y0)
+    measured = analysis.measure_orbit(model, y0, **TIGHT)
+    np.testing.assert_allclose(measured["rho_min"], rho_min, rtol=1e-6)
+    np.testing.assert_allclose(measured["rho_max"], rho_max, rtol=1e-6)
+    np.testing.assert_allclose(
+        measured["radial_period"], analysis.radial_period(model, y0), rtol=1e-6
+    )
+    np.testing.assert_allclose(
+        measured["apsidal_angle"], analysis.apsidal_angle(model, y0), rtol=1e-6
+    )
     assert analysis.classify(model, y0) == Motion.BOUND
 
 

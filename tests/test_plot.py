@@ -35,3 +35,12 @@ def test_batches_are_refused(traj):
     batch = sj.simulate(case.model, np.stack([case.y0, case.y0]), 1.0, num_points=5)
     with pytest.raises(ValueError, match="one trajectory"):
         plot.orbit_xy(batch)
+
+
+def test_keplerian_deviation():
+    ls = np.array([3.0, 10.0, 30.0])
+    fig = plot.keplerian_deviation(ls, 1 / ls**4, 2 / ls**4, 1.01 / ls**4, 2.02 / ls**4)
+    FigureCanvasAgg(fig).draw()
+    ax = fig.axes[0]
+    assert len(ax.lines) == 4 and ax.get_xscale() == "log"
+    np.testing.assert_allclose(ax.lines[0].get_ydata(), 1 / ls**4)
