@@ -197,14 +197,18 @@ def apsidal_angle(model: RollingSphere, y0: ArrayLike) -> Array:
     return _quadrature(model, y0, lambda rho: lz / (model.m * rho**2))
 
 
+def _radial_rate(t, y, model):
+    return y[1]
+
+
 def measure_orbit(
     model: RollingSphere, y0: ArrayLike, *, rtol: float = 1e-12, atol: float = 1e-14
 ) -> dict[str, Array]:
     """The apsides, radial period and apsidal angle of the orbit through y0, by integration.
 
     The check on the quadratures: start at the apocentre (same E and L_z), integrate with
-    `simulate` to the next pericentre and apocentre (events on rhodot, armed after a quarter and
-    three quarters of the quadrature's period), and read rho, t and phi there.
+    `simulate` to a quarter and three quarters of the quadrature's period, and from there to the
+    next sign change of rhodot (an event with root finding): the pericentre and the apocentre.
 
     **Returns:** a dict with rho_min, rho_max, radial_period, apsidal_angle (nan if not bound).
     """
@@ -219,17 +223,24 @@ def measure_orbit(
     _, rho_max = turning_points(model, y0)
     lz = model.angular_momentum(y0)
     start = jnp.stack([rho_max, 0.0, 0.0, lz / (model.m * rho_max**2)])
-
-    def next_turn(gate, sign):
-        def turn(t, y, m):
-            return jnp.where(t < gate, 1.0, sign * y[1])
-
-        traj = simulate(model, start, 2 * period, num_points=2, events=[turn], rtol=rtol, atol=atol)
+    quarters = simulate(
+        model, start, 0.75 * period, ts=jnp.stack([0.25, 0.75]) * period, rtol=rtol, atol=atol
+    )
+    turns = []
+    for i, t0 in enumerate((0.25 * period, 0.75 * period)):
+        traj = simulate(
+            model,
+            quarters.ys[i],
+            t0 + period,
+            t0=t0,
+            num_points=2,
+            events=[_radial_rate],
+            rtol=rtol,
+            atol=atol,
+        )
         ok = traj.status == Status.EVENT
-        return jnp.where(ok, traj.t_end, jnp.nan), jnp.where(ok, traj.y_end, jnp.nan)
-
-    _, pericentre = next_turn(0.25 * period, -1.0)
-    t_apo, apocentre = next_turn(0.75 * period, 1.0)
+        turns.append((jnp.where(ok, traj.t_end, jnp.nan), jnp.where(ok, traj.y_end, jnp.nan)))
+    (_, pericentre), (t_apo, apocentre) = turns
     return dict(zip(keys, (pericentre[0], apocentre[0], t_apo, apocentre[2]), strict=True))
 
 

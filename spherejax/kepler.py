@@ -144,3 +144,40 @@ def keplerian_deviation(model: RollingSphere, y0: ArrayLike, GM: ArrayLike) -> t
     precession = jnp.abs(analysis.apsidal_angle(model, y0)) - 2 * jnp.pi
     kepler_period = orbital_elements(GM, y0).period
     return precession, analysis.radial_period(model, y0) / kepler_period - 1
+
+
+def well_deviation(
+    ls: ArrayLike,
+    eccentricity: float = 0.3,
+    *,
+    GM: float = 1.0,
+    g: float = 1.0,
+    k: float = 0.0,
+    measure: bool = False,
+) -> dict[str, Array]:
+    """How Keplerian the well is: precession and period error against l (eq. 40).
+
+    For each l, the orbit of the given eccentricity with periapsis l sqrt((1 + k) GM / g) on
+    `kepler_surface(GM, g, k)`, started at its periapsis. With `measure=True` the same two
+    quantities are also measured by integration (`analysis.measure_orbit`).
+
+    **Returns:** a dict of arrays: l, precession, period_error (quadrature) and, when measured,
+    measured_precession, measured_period_error.
+    """
+    model = RollingSphere(kepler_surface(GM, g, k), k=k, g=g)
+    scale = np.sqrt((1 + k) * GM / g)
+    rows = []
+    for ell in np.atleast_1d(np.asarray(ls, dtype=float)):
+        target = KeplerOrbit(ell * scale / (1 - eccentricity), eccentricity, GM)
+        y0 = target.periapsis_state()
+        row = [ell, *keplerian_deviation(model, y0, GM)]
+        if measure:
+            measured = analysis.measure_orbit(model, y0)
+            row += [
+                jnp.abs(measured["apsidal_angle"]) - 2 * jnp.pi,
+                measured["radial_period"] / target.period - 1,
+            ]
+        rows.append(jnp.stack([jnp.asarray(v, dtype=float) for v in row]))
+    names = ["l", "precession", "period_error"]
+    names += ["measured_precession", "measured_period_error"] if measure else []
+    return dict(zip(names, jnp.stack(rows).T, strict=True))

@@ -84,16 +84,14 @@ def test_keplers_third_law_in_the_far_field(k):
 
 def test_deviation_shrinks_with_l_on_surface_5():
     # The paper's surface 5 (GM = g = 1, k = 0), orbits of eccentricity 0.3 with periapsis l.
-    model = sj.RollingSphere(kepler.kepler_surface(1.0, 1.0), k=0.0, g=1.0)
-    ls = np.array([3.0, 10.0, 30.0, 100.0])
-    deviations = []
-    for ell in ls:
-        target = kepler.KeplerOrbit(ell / 0.7, 0.3, 1.0)
-        deviations.append(
-            [float(v) for v in kepler.keplerian_deviation(model, target.periapsis_state(), 1.0)]
-        )
-    precession, period_error = np.abs(np.array(deviations)).T
+    table = kepler.well_deviation([3.0, 10.0, 30.0, 100.0], 0.3, measure=True)
+    precession, period_error = np.abs(table["precession"]), np.abs(table["period_error"])
     assert np.all(np.diff(precession) < 0) and np.all(np.diff(period_error) < 0)
     # Both scale as f'^2 ~ l^-4: a decade in l is four decades in the deviation.
-    slope = np.polyfit(np.log(ls[1:]), np.log(precession[1:]), 1)[0]
+    slope = np.polyfit(np.log(table["l"][1:]), np.log(precession[1:]), 1)[0]
     assert -4.3 < slope < -3.7, slope
+    # Integration agrees where the deviation is well above its own accuracy (l <= 30).
+    np.testing.assert_allclose(table["measured_precession"][:3], table["precession"][:3], rtol=1e-3)
+    np.testing.assert_allclose(
+        table["measured_period_error"][:3], table["period_error"][:3], rtol=1e-3
+    )
