@@ -165,10 +165,8 @@ def classify(model: RollingSphere, y0: ArrayLike) -> Array:
     return jnp.where(jnp.isnan(rho_min), Motion.FALLS, code)
 
 
-def _quadrature(model: RollingSphere, y0: ArrayLike, weight) -> Array:
+def _quadrature(model: RollingSphere, y0: Array, weight, rho_min, rho_max) -> Array:
     """2 * integral of weight(rho) / |rhodot(rho)| over [rho_min, rho_max]; nan if not bound."""
-    y0 = jnp.asarray(y0, dtype=float)
-    rho_min, rho_max = turning_points(model, y0)
     excess = _excess(model, y0)
     u = jnp.pi * (jnp.asarray(_NODES) + 1) / 2
     span = rho_max - rho_min
@@ -184,7 +182,8 @@ def _quadrature(model: RollingSphere, y0: ArrayLike, weight) -> Array:
 
 def radial_period(model: RollingSphere, y0: ArrayLike) -> Array:
     """The time from one apocentre to the next, 2 * integral of d rho / |rhodot|."""
-    return _quadrature(model, y0, lambda rho: jnp.ones_like(rho))
+    y0 = jnp.asarray(y0, dtype=float)
+    return _quadrature(model, y0, jnp.ones_like, *turning_points(model, y0))
 
 
 def apsidal_angle(model: RollingSphere, y0: ArrayLike) -> Array:
@@ -193,8 +192,10 @@ def apsidal_angle(model: RollingSphere, y0: ArrayLike) -> Array:
     Signed like phidot (L_z); 2 pi for a closed Kepler ellipse, 2 pi sqrt(2/3) near-circular on a
     cone.
     """
-    lz = model.angular_momentum(jnp.asarray(y0, dtype=float))
-    return _quadrature(model, y0, lambda rho: lz / (model.m * rho**2))
+    y0 = jnp.asarray(y0, dtype=float)
+    lz = model.angular_momentum(y0)
+    weight = lambda rho: lz / (model.m * rho**2)  # noqa: E731
+    return _quadrature(model, y0, weight, *turning_points(model, y0))
 
 
 def _radial_rate(t, y, model):
@@ -217,10 +218,10 @@ def measure_orbit(
 
     y0 = jnp.asarray(y0, dtype=float)
     keys = ("rho_min", "rho_max", "radial_period", "apsidal_angle")
-    period = radial_period(model, y0)
+    rho_min, rho_max = turning_points(model, y0)
+    period = _quadrature(model, y0, jnp.ones_like, rho_min, rho_max)
     if not bool(jnp.isfinite(period)):
         return dict.fromkeys(keys, jnp.asarray(jnp.nan))
-    _, rho_max = turning_points(model, y0)
     lz = model.angular_momentum(y0)
     start = jnp.stack([rho_max, 0.0, 0.0, lz / (model.m * rho_max**2)])
     quarters = simulate(
