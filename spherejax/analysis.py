@@ -24,7 +24,9 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
+from ._integrate import simulate
 from ._model import RollingSphere
+from ._status import Status
 from ._types import Array, ArrayLike, Scalar, State
 
 _GRID = 2048  # points per geometric grid
@@ -213,9 +215,6 @@ def measure_orbit(
 
     **Returns:** a dict with rho_min, rho_max, radial_period, apsidal_angle (nan if not bound).
     """
-    from ._integrate import simulate  # the quadratures themselves never integrate
-    from ._status import Status
-
     y0 = jnp.asarray(y0, dtype=float)
     keys = ("rho_min", "rho_max", "radial_period", "apsidal_angle")
     rho_min, rho_max = turning_points(model, y0)
