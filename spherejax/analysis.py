@@ -19,6 +19,7 @@ be resolved; `small_oscillation_apsidal_angle` is the answer there.
 
 import enum
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -53,6 +54,20 @@ def effective_potential(model: RollingSphere, rho: ArrayLike, Lz: ArrayLike) -> 
 def effective_potential_criterion(model: RollingSphere, rho: ArrayLike) -> Array:
     """f'(rho)^2, eq. (28): the radial inertia is that of a flat plane where it is << 1."""
     return jnp.vectorize(model.surface.slope)(jnp.asarray(rho, dtype=float)) ** 2
+
+
+def _check(model: RollingSphere, y0: Array) -> Array:
+    """y0, after checking that the model conserves energy and that y0 is a valid state."""
+    if model.drag is not None or model.rolling_resistance is not None:
+        raise ValueError(
+            "orbit analysis needs the frictionless model (E and L_z conserved); build the "
+            "RollingSphere without drag and rolling_resistance, or integrate with sj.simulate."
+        )
+    return eqx.error_if(
+        y0,
+        ~model.valid_state(y0),
+        "y0 must be finite, with rho > 0 inside the surface's domain.",
+    )
 
 
 def _excess(model: RollingSphere, y0: State):
@@ -151,7 +166,7 @@ def turning_points(model: RollingSphere, y0: ArrayLike) -> tuple[Array, Array]:
     the surface's domain), rho_max is inf where it escapes. A starting point with rhodot0 = 0 is
     itself a turning point.
     """
-    y0 = jnp.asarray(y0, dtype=float)
+    y0 = _check(model, jnp.asarray(y0, dtype=float))
     excess = _excess(model, y0)
     rho0 = y0[0]
     _, (inward, inner), (outward, outer, _) = _barriers(model, rho0, y0[1])
@@ -297,6 +312,7 @@ def critical_phidot(
     """
     rho0 = jnp.asarray(rho0, dtype=float)
     rhodot0 = jnp.asarray(rhodot0, dtype=float)
+    _check(model, jnp.stack([rho0, rhodot0, jnp.zeros_like(rho0), jnp.zeros_like(rho0)]))
     threshold, (_, inner), (_, outer, values) = _barriers(model, rho0, rhodot0)
     fall = jnp.where(
         model.surface.inner_edge() > 0, jnp.sqrt(jnp.maximum(threshold(inner), 0.0)), jnp.nan

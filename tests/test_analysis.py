@@ -1,5 +1,6 @@
 """Orbit analysis against accurate simulation (apocentre events), closed forms, separatrices."""
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -126,3 +127,14 @@ def test_effective_potential_criterion_is_the_slope_squared():
     np.testing.assert_allclose(
         analysis.effective_potential_criterion(model, 100.0), (1.2 / 100.0**2) ** 2, rtol=1e-14
     )
+
+
+def test_analysis_refuses_dissipative_models_and_invalid_states():
+    drag = sj.cases.special_case(1, friction=True)
+    with pytest.raises(ValueError, match="frictionless model"):
+        analysis.turning_points(drag.model, drag.y0)
+    with pytest.raises(ValueError, match="frictionless model"):
+        analysis.critical_phidot(drag.model, 1.0)
+    six = sj.cases.special_case(6)
+    with pytest.raises(eqx.EquinoxRuntimeError, match="inside the surface.s domain"):
+        analysis.classify(six.model, jnp.array([0.05, 0.0, 0.0, 0.2]))
