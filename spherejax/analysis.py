@@ -259,6 +259,11 @@ def measure_orbit(
     return dict(zip(keys, (pericentre[0], apocentre[0], t_apo, apocentre[2]), strict=True))
 
 
+def _slope_and_curvature(model: RollingSphere, rho: Array) -> tuple[Array, Array]:
+    """f'(rho) and f''(rho), elementwise."""
+    return jnp.vectorize(model.surface.slope)(rho), jnp.vectorize(model.surface.curvature)(rho)
+
+
 def circular_phidot(model: RollingSphere, rho: ArrayLike) -> Array:
     """|phidot| of the circular orbit at rho: rho phidot^2 = g f'/(1 + k); nan where f' <= 0."""
     slope = jnp.vectorize(model.surface.slope)(jnp.asarray(rho, dtype=float))
@@ -269,8 +274,7 @@ def circular_phidot(model: RollingSphere, rho: ArrayLike) -> Array:
 def circular_orbit_stable(model: RollingSphere, rho: ArrayLike) -> Array:
     """Whether the circular orbit at rho is stable: V_eff'' > 0, i.e. 3 + rho f''/f' > 0."""
     rho = jnp.asarray(rho, dtype=float)
-    slope = jnp.vectorize(model.surface.slope)(rho)
-    curvature = jnp.vectorize(model.surface.curvature)(rho)
+    slope, curvature = _slope_and_curvature(model, rho)
     return (slope > 0) & (3 * slope + rho * curvature > 0)
 
 
@@ -282,8 +286,7 @@ def small_oscillation_apsidal_angle(model: RollingSphere, rho: ArrayLike) -> Arr
     kappa^2 = V_eff'' / (m (1 + k)(1 + f'^2)), and the angle is 2 pi phidot_c / kappa.
     """
     rho = jnp.asarray(rho, dtype=float)
-    slope = jnp.vectorize(model.surface.slope)(rho)
-    curvature = jnp.vectorize(model.surface.curvature)(rho)
+    slope, curvature = _slope_and_curvature(model, rho)
     return 2 * jnp.pi * jnp.sqrt((1 + slope**2) / (3 + rho * curvature / slope))
 
 

@@ -134,6 +134,11 @@ class KeplerOrbit(eqx.Module):
         return jnp.stack([r_p, jnp.zeros_like(r_p), jnp.asarray(angle, dtype=float), speed / r_p])
 
 
+def _precession(apsidal_angle: Array) -> Array:
+    """|apsidal angle| - 2 pi: positive where the apsides advance in the sense of motion."""
+    return jnp.abs(apsidal_angle) - 2 * jnp.pi
+
+
 def keplerian_deviation(model: RollingSphere, y0: ArrayLike, GM: ArrayLike) -> tuple[Array, Array]:
     """(precession per radial period, period / Kepler period - 1) of the orbit through y0.
 
@@ -141,7 +146,7 @@ def keplerian_deviation(model: RollingSphere, y0: ArrayLike, GM: ArrayLike) -> t
     (positive: the apsides advance in the sense of motion), and Kepler's period uses the Newtonian
     semi-major axis of the state about GM.
     """
-    precession = jnp.abs(analysis.apsidal_angle(model, y0)) - 2 * jnp.pi
+    precession = _precession(analysis.apsidal_angle(model, y0))
     kepler_period = orbital_elements(GM, y0).period
     return precession, analysis.radial_period(model, y0) / kepler_period - 1
 
@@ -174,7 +179,7 @@ def well_deviation(
         if measure:
             measured = analysis.measure_orbit(model, y0)
             row += [
-                jnp.abs(measured["apsidal_angle"]) - 2 * jnp.pi,
+                _precession(measured["apsidal_angle"]),
                 measured["radial_period"] / target.period - 1,
             ]
         rows.append(jnp.stack([jnp.asarray(v, dtype=float) for v in row]))
