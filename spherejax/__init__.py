@@ -7,6 +7,7 @@ optionally with air drag that is a power series in speed.
 
 from . import analysis as analysis
 from . import cases as cases
+from . import fit as fit
 from . import kepler as kepler
 from ._drag import AbstractDrag as AbstractDrag
 from ._drag import PowerSeriesDrag as PowerSeriesDrag
@@ -19,6 +20,9 @@ from ._surface import FunctionSurface as FunctionSurface
 from ._surface import PowerSumSurface as PowerSumSurface
 from ._surface import PowerSurface as PowerSurface
 from ._surface import guarded_power as guarded_power
+from ._sweep import sweep as sweep
+from ._sweep import sweep_grid as sweep_grid
+from ._sweep_store import SweepResult as SweepResult
 from ._trajectory import Trajectory as Trajectory
 
 __version__ = "0.1.0"

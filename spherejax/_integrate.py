@@ -17,6 +17,7 @@ import optimistix as optx
 
 from ._events import DOMAIN_EDGE_STOP, EDGE_TOLERANCE, Event, Stop, all_stops, initial_status
 from ._model import RollingSphere, concrete_values
+from ._params import with_parameters
 from ._status import Status
 from ._trajectory import Trajectory
 from ._types import Array, ArrayLike, Float, Scalar, State
@@ -52,6 +53,7 @@ def _solve_one(
     atol: float,
     max_steps: int,
     events: tuple[Event, ...],
+    adjoint: diffrax.AbstractAdjoint,
 ):
     scales = model.natural_scales(y0)
     stops = all_stops(model, events)
@@ -80,6 +82,7 @@ def _solve_one(
         max_steps=max_steps,
         throw=False,
         event=event,
+        adjoint=adjoint,
     )
     # Overflowing inputs can make diffrax's first step, and so its time, NaN: nothing was reached.
     t_end = jnp.where(jnp.isfinite(sol.ts[1][0]), sol.ts[1][0], t0)
@@ -100,21 +103,33 @@ def _solve_one(
 
 
 @eqx.filter_jit
-def _initial_statuses(model, y0s):
-    return jax.vmap(lambda y: initial_status(model, y))(y0s)
+def _initial_statuses(model, params, y0s):
+    """Each element's status at t0; `params` maps paths to per-element values (see `sweep`)."""
+    return jax.vmap(lambda p, y: initial_status(with_parameters(model, p), y))(params, y0s)
 
 
 @eqx.filter_jit
-def _solve_batch(model, y0s, initial, initial_index, ts, t0, t1, rtol, atol, max_steps, events):
+def _solve_batch(
+    model, params, y0s, initial, initial_index, ts, t0, t1, rtol, atol, max_steps, events, adjoint
+):
     """Solve each element that may start; the others keep their initial status, stopped at t0.
 
+    Element i uses `model` with the parameters `params[path][i]` (none for `simulate`).
     Elements that cannot start are replaced by one that can for the solve, so that they cost no
     more than it and never perturb the others.
     """
     starts = initial == Status.SUCCESS
-    safe = jnp.where(starts[:, None], y0s, y0s[jnp.argmax(starts)])
-    solve = lambda y: _solve_one(model, y, ts, t0, t1, rtol, atol, max_steps, events)  # noqa: E731
-    samples, status, t_end, steps, y_end, stop_index = jax.vmap(solve)(safe)
+    first = jnp.argmax(starts)
+    safe = jnp.where(starts[:, None], y0s, y0s[first])
+    safe_params = jax.tree.map(
+        lambda v: jnp.where(starts.reshape(-1, *(1,) * (v.ndim - 1)), v, v[first]), params
+    )
+
+    def solve(p, y):
+        m = with_parameters(model, p)
+        return _solve_one(m, y, ts, t0, t1, rtol, atol, max_steps, events, adjoint)
+
+    samples, status, t_end, steps, y_end, stop_index = jax.vmap(solve)(safe_params, safe)
     # A stop at t0 keeps the sample at t0 (a lift-off there is physics); invalid input keeps none.
     kept = (ts <= t0)[None, :, None] & (initial != Status.INVALID_INPUT)[:, None, None]
     at_start = jnp.where(kept, y0s[:, None, :], jnp.nan)
@@ -170,6 +185,7 @@ def simulate(
     max_steps: int = DEFAULT_MAX_STEPS,
     events: Sequence[Event] = (),
     throw: bool = False,
+    adjoint: diffrax.AbstractAdjoint | None = None,
 ) -> Trajectory:
     """Integrate the rolling sphere from y0 = (rho, rhodot, phi, phidot) over [t0, t1].
 
@@ -186,6 +202,8 @@ def simulate(
       the friction reaches `model.mu_static` N (SLIP), and at a singular point or the edge of the
       surface's domain (SINGULAR). A state that already lifts off or slips stops at t0.
     - `throw`: raise `SimulationError` if an unbatched solve does not succeed.
+    - `adjoint`: how diffrax differentiates the solve; None is reverse mode with recursive
+      checkpointing (`jax.grad`), `diffrax.ForwardMode()` allows `jax.jvp` and `jax.jacfwd`.
 
     **Returns:** a `Trajectory`. Batches never raise: each element carries its own status; an
     invalid element gets INVALID_INPUT. An invalid unbatched `y0` raises `ValueError`.
@@ -210,7 +228,7 @@ def simulate(
     ts = _sample_times(t0, t1, num_points, ts)
 
     batch = y0.reshape(-1, 4)
-    initial, initial_index = _initial_statuses(model, batch)
+    initial, initial_index = _initial_statuses(model, {}, batch)
     initial_values = concrete_values(initial)
     if y0.ndim == 1 and initial_values is not None and initial_values[0] == Status.INVALID_INPUT:
         raise ValueError(
@@ -218,9 +236,11 @@ def simulate(
             "inside the surface's domain."
         )
     events = tuple(events)
+    adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
     out = _solve_batch(
-        model, batch, initial, initial_index, ts, t0, t1, rtol, atol, int(max_steps), events
-    )
+        model, {}, batch, initial, initial_index, ts, t0, t1, rtol, atol, int(max_steps), events,
+        adjoint,
+    )  # fmt: skip
     if y0.ndim == 1:
         out = tuple(x[0] for x in out)
     reasons = tuple(stop.reason for stop in all_stops(model, events))

@@ -37,9 +37,13 @@ def _check_parameter(name: str, value, allowed: str, ok) -> None:
     concrete = concrete_values(value)
     if concrete is None:
         return
-    if not np.all(np.isfinite(concrete)) or not np.all(ok(concrete)):
+    concrete = np.atleast_1d(concrete)
+    bad = ~np.isfinite(concrete) | ~np.broadcast_to(ok(concrete), concrete.shape)
+    if np.any(bad):
+        shown = concrete[bad][0]
+        where = f" (one of {int(bad.sum())} bad values out of {concrete.size})" * (bad.size > 1)
         raise ValueError(
-            f"RollingSphere: {name}={concrete} is not allowed; {name} must be {allowed}."
+            f"RollingSphere: {name}={shown}{where} is not allowed; {name} must be {allowed}."
         )
 
 

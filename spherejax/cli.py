@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import os
 import pathlib
 import sys
 import time
@@ -57,8 +58,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def use_every_core() -> None:
+    """Make each CPU core an XLA host device (so sweeps shard over them), unless set already.
+
+    XLA reads the flag when JAX first creates its CPU backend, so this must run before any
+    computation; it does nothing once the backend exists.
+    """
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" not in flags:
+        count = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    use_every_core()
     import jax
 
     jax.config.update("jax_enable_x64", True)

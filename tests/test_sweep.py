@@ -1,0 +1,239 @@
+"""sweep(): agreement with simulate, batched parameters, the store, resume after kill, sharding."""
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+import spherejax as sj
+from spherejax import Status, _sweep, analysis
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SUMMARY_FIELDS = ("status", "t_end", "final", "rho_min", "rho_max", "z_min", "energy_drift")
+FIELDS = (*SUMMARY_FIELDS, "num_steps", "y0")
+
+# A small sweep near special case 1 with one invalid row, over y0 and the cone's slope a.
+SWEEP_SETUP = """
+import numpy as np
+import spherejax as sj
+case = sj.cases.special_case(1)
+rng = np.random.default_rng(7)
+y0s = np.asarray(case.y0) * (1 + 0.2 * rng.uniform(-1, 1, (22, 4)))
+y0s[5, 0] = -1.0
+params = {"surface.a": rng.uniform(0.5, 1.5, 22)}
+model, t1 = case.model, 30.0
+"""
+
+
+def _setup():
+    scope = {}
+    exec(SWEEP_SETUP, scope)
+    return scope["model"], scope["y0s"], scope["params"], scope["t1"]
+
+
+def _assert_same(result, reference, exact=True):
+    for name in FIELDS:
+        actual, expected = getattr(result, name), getattr(reference, name)
+        if exact:
+            np.testing.assert_array_equal(actual, expected, err_msg=name)
+        else:
+            np.testing.assert_allclose(actual, expected, rtol=1e-11, atol=1e-13, err_msg=name)
+    for path in reference.params:
+        np.testing.assert_array_equal(result.params[path], reference.params[path])
+
+
+def _run_child(code: str, *args: str, devices: int = 1, prelude: str = "") -> subprocess.Popen:
+    """Run the setup and then `code` in a fresh Python with `devices` host devices."""
+    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}")
+    header = f"import jax\njax.config.update('jax_enable_x64', True)\n{prelude}\n"
+    return subprocess.Popen(
+        [sys.executable, "-c", header + SWEEP_SETUP + textwrap.dedent(code), *args],
+        env=env,
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+
+
+@pytest.fixture(scope="module")
+def reference():
+    model, y0s, params, t1 = _setup()
+    return sj.sweep(model, y0s, t1, params=params, chunk_size=4, progress=False)
+
+
+def test_each_row_matches_its_own_simulate(reference):
+    model, y0s, params, t1 = _setup()
+    assert reference.status[5] == Status.INVALID_INPUT
+    for i in (0, 13, 21):
+        row_model = sj.RollingSphere(
+            sj.PowerSurface(params["surface.a"][i], 0.0, 1.0), k=model.k, g=model.g
+        )
+        traj = sj.simulate(row_model, y0s[i], t1, num_points=201)
+        assert reference.status[i] == traj.status == Status.SUCCESS
+        assert reference.num_steps[i] == traj.num_steps
+        np.testing.assert_allclose(reference.final[i], traj.y_end, rtol=1e-12)
+        rho = np.asarray(traj.rho)
+        np.testing.assert_allclose(reference.rho_min[i], rho.min(), rtol=1e-12)
+        np.testing.assert_allclose(reference.rho_max[i], rho.max(), rtol=1e-12)
+        # The cone z = a rho: z_min is a rho_min, independently of the library's height.
+        np.testing.assert_allclose(reference.z_min[i], params["surface.a"][i] * rho.min())
+        energy = np.asarray(traj.energy)
+        assert reference.energy_drift[i] < 1e-9
+        scale = abs(traj.kinetic_energy[0]) + abs(traj.potential_energy[0])
+        expected = np.max(np.abs(energy - energy[0])) / scale
+        np.testing.assert_allclose(reference.energy_drift[i], expected, rtol=1e-6)
+
+
+def test_drag_makes_the_energy_change_the_energy_dissipated():
+    case = sj.cases.special_case(1, friction=True)
+    y0s = np.stack([case.y0, np.asarray(case.y0) * 1.1])
+    result = sj.sweep(case.model, y0s, 40.0, progress=False)
+    for i, y0 in enumerate(y0s):
+        traj = sj.simulate(case.model, y0, 40.0)
+        lost = float(traj.energy[0] - traj.energy[-1])
+        scale = abs(float(traj.kinetic_energy[0])) + abs(float(traj.potential_energy[0]))
+        np.testing.assert_allclose(result.energy_drift[i] * scale, lost, rtol=1e-9)
+
+
+def test_invalid_inputs_are_refused_before_any_solve():
+    model, y0s, params, t1 = _setup()
+    with pytest.raises(ValueError, match="'surface.q' is not a parameter"):
+        sj.sweep(model, y0s, t1, params={"surface.q": params["surface.a"]})
+    with pytest.raises(ValueError, match="must have shape \\(22,\\)"):
+        sj.sweep(model, y0s, t1, params={"surface.a": params["surface.a"][:3]})
+    with pytest.raises(ValueError, match="m=.* must be > 0"):
+        sj.sweep(model, y0s, t1, params={"m": -np.ones(22)})
+    with pytest.raises(ValueError, match="shape \\(N, 4\\)"):
+        sj.sweep(model, y0s[:, :3], t1)
+
+
+def test_grid_orders_axes_slowest_first():
+    y0s, params = sj.sweep_grid((1.0, 0.0, 0.0, 1.0), {"rho": [1, 2], "k": [0.1, 0.2, 0.3]})
+    np.testing.assert_array_equal(y0s[:, 0], [1, 1, 1, 2, 2, 2])
+    np.testing.assert_array_equal(params["k"], [0.1, 0.2, 0.3] * 2)
+    np.testing.assert_array_equal(y0s[:, 3], np.ones(6))
+
+
+def test_store_round_trip_refusals_and_xarray(tmp_path, reference):
+    model, y0s, params, t1 = _setup()
+    store = tmp_path / "sweep.zarr"
+    stored = sj.sweep(model, y0s, t1, params=params, chunk_size=4, store=store, progress=False)
+    _assert_same(stored, reference)
+    _assert_same(sj.SweepResult.load(store), reference)
+    with pytest.raises(ValueError, match="holds a different sweep \\(differing: .*t1"):
+        sj.sweep(model, y0s, t1 + 1, params=params, chunk_size=4, store=store)
+    other = tmp_path / "notes"
+    other.mkdir()
+    (other / "keep.txt").write_text("not a store")
+    with pytest.raises(ValueError, match="not a sweep store"):
+        sj.sweep(model, y0s, t1, store=other)
+    assert (other / "keep.txt").exists()
+    xr = pytest.importorskip("xarray")
+    dataset = xr.open_zarr(store, consolidated=False)
+    np.testing.assert_array_equal(dataset["rho_max"].values, reference.rho_max)
+    assert dataset["final"].dims == ("trajectory", "state")
+
+
+def test_resume_after_a_kill_mid_chunk_recomputes_only_what_is_missing(
+    tmp_path, reference, monkeypatch
+):
+    store = tmp_path / "killed.zarr"
+    child = _run_child(
+        """
+        import os, signal, sys
+        from spherejax import _sweep_store
+        write = _sweep_store.SweepStore.write
+        def dying_write(self, index, rows, fields):
+            if self.done().sum() == 3:  # half-way through the fourth chunk: no done flag yet
+                self.group["status"][rows] = fields["status"]
+                os.kill(os.getpid(), signal.SIGKILL)
+            write(self, index, rows, fields)
+        _sweep_store.SweepStore.write = dying_write
+        sj.sweep(model, y0s, t1, params=params, chunk_size=4, store=sys.argv[1])
+        """,
+        str(store),
+    )
+    output, _ = child.communicate(timeout=300)
+    assert child.returncode == -signal.SIGKILL, output
+    with pytest.raises(ValueError, match="unfinished \\(3 of 6 chunks\\)"):
+        sj.SweepResult.load(store)
+    computed = []
+    run_chunk = _sweep._run_chunk
+    monkeypatch.setattr(
+        _sweep, "_run_chunk", lambda *a: computed.append(a[3].start) or run_chunk(*a)
+    )
+    model, y0s, params, t1 = _setup()
+    resumed = sj.sweep(model, y0s, t1, params=params, chunk_size=4, store=store)
+    assert computed == [12, 16, 20]
+    _assert_same(resumed, reference)
+
+
+def test_two_devices_and_two_processes_give_the_single_device_result(tmp_path, reference):
+    sharded = _run_child(
+        """
+        import sys, jax
+        assert jax.device_count() == 2
+        sj.sweep(model, y0s, t1, params=params, chunk_size=4, store=sys.argv[1])
+        """,
+        str(tmp_path / "sharded.zarr"),
+        devices=2,
+    )
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    hosts = [
+        _run_child(
+            """
+            import sys
+            assert jax.process_count() == 2 and jax.device_count() == 2
+            result = sj.sweep(model, y0s, t1, params=params, chunk_size=4, store=sys.argv[1])
+            assert result.counts() == {"SUCCESS": 21, "INVALID_INPUT": 1}, result.counts()
+            """,
+            str(tmp_path / "hosts.zarr"),
+            prelude=f"jax.distributed.initialize('127.0.0.1:{port}', 2, {i})",
+        )
+        for i in range(2)
+    ]
+    for child in (sharded, *hosts):
+        output, _ = child.communicate(timeout=300)
+        assert child.returncode == 0, output
+    for name in ("sharded.zarr", "hosts.zarr"):
+        _assert_same(sj.SweepResult.load(tmp_path / name), reference, exact=False)
+
+
+def test_progress_bar_only_on_a_terminal(capsys, monkeypatch):
+    model, y0s, _, _ = _setup()
+    sj.sweep(model, y0s[:2], 1.0)
+    assert capsys.readouterr().err == ""
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    sj.sweep(model, y0s[:2], 1.0)
+    assert "traj/s" in capsys.readouterr().err
+    sj.sweep(model, y0s[:2], 1.0, progress=False)
+    assert capsys.readouterr().err == ""
+
+
+def test_phase_diagram_matches_the_analytic_separatrix():
+    """Surface 6 (case 6) from rho0 = 0.5 at rest radially: falls, bound, escapes."""
+    case = sj.cases.special_case(6)
+    fall, escape = (float(x) for x in analysis.critical_phidot(case.model, 0.5, 0.0))
+    phidots = np.array([0.6, 0.9, 1.1, 1.5, 2.0, 3.0, 4.0]) * fall
+    y0s, _ = sj.sweep_grid(case.y0, {"phidot": phidots})
+    result = sj.sweep(case.model, y0s, 150.0, num_points=3001, progress=False)
+    for i, phidot in enumerate(phidots):
+        if phidot < fall:
+            assert result.status[i] == Status.SINGULAR
+        elif phidot < escape:
+            assert result.status[i] == Status.SUCCESS
+            rho_min, rho_max = (float(x) for x in analysis.turning_points(case.model, y0s[i]))
+            assert rho_min - 1e-9 <= result.rho_min[i] <= rho_min * (1 + 1e-3)
+            assert rho_max * (1 - 1e-3) <= result.rho_max[i] <= rho_max + 1e-9
+        else:
+            assert np.isinf(analysis.turning_points(case.model, y0s[i])[1])
+            assert result.status[i] == Status.SUCCESS
+            assert result.final[i, 0] > 20 and result.final[i, 1] > 0
