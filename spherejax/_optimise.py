@@ -1,0 +1,211 @@
+"""The machinery under `spherejax.fit`: constrained parameters, two optimisers, covariances.
+
+A fit optimises an unconstrained vector u. Each fitted quantity maps from u smoothly onto its
+allowed range: 0 <= k <= 2/3 by a logistic, m, g, drag and friction coefficients > 0 by exp,
+rho0 beyond the surface's inner edge by edge + exp, everything else linearly with its own
+scale, so every component of u is of order one. Results are always reported in the user's
+own parameters.
+"""
+
+import dataclasses
+from collections.abc import Callable, Sequence
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import optimistix as optx
+from tqdm.auto import tqdm
+
+from ._model import RollingSphere
+from ._params import get_parameter, with_parameters
+from ._sweep import STATE_NAMES
+
+K_RANGE = (0.0, 2.0 / 3.0)
+_POSITIVE_ROOTS = ("m", "g", "mu_static", "rolling_resistance", "resistance_speed", "drag")
+
+
+def _kind(path: str) -> str:
+    if path == "k":
+        return "unit_interval"
+    if path.split(".")[0] in _POSITIVE_ROOTS or path == "rho":
+        return "positive"
+    return "linear"
+
+
+@dataclasses.dataclass(frozen=True)
+class Parametrisation:
+    """Maps between the fitted model and initial state and one unconstrained vector u."""
+
+    model: RollingSphere
+    y0: jax.Array
+    paths: tuple[str, ...]
+    state_names: tuple[str, ...]
+    scales: dict
+
+    @classmethod
+    def build(cls, model, y0, paths: Sequence[str], state_names: Sequence[str]):
+        y0 = jnp.asarray(y0, dtype=float)
+        for name in state_names:
+            if name not in STATE_NAMES:
+                raise ValueError(f"fit_y0 names must be among {STATE_NAMES}, got {name!r}.")
+        scales = {}
+        for path in paths:
+            value = np.asarray(get_parameter(model, path))
+            kind = _kind(path)
+            if kind == "positive" and np.any(value <= 0):
+                raise ValueError(
+                    f"{path}={value} must start > 0 to be fitted (it is fitted as exp(u))."
+                )
+            if kind == "unit_interval" and not np.all((value > 0) & (value < K_RANGE[1])):
+                raise ValueError(f"k={value} must start inside (0, 2/3) to be fitted.")
+            scales[path] = np.where(np.abs(value) > 0, np.abs(value), 1.0)
+        natural = np.asarray(model.natural_scales(y0))
+        for name in state_names:
+            scales[name] = natural[STATE_NAMES.index(name)]
+        return cls(model, y0, tuple(paths), tuple(state_names), scales)
+
+    def _forward(self, kind: str, u, scale):
+        if kind == "unit_interval":
+            return K_RANGE[0] + (K_RANGE[1] - K_RANGE[0]) * jax.nn.sigmoid(u)
+        if kind == "positive":
+            return jnp.exp(u)
+        return u * scale
+
+    def _inverse(self, kind: str, value, scale):
+        if kind == "unit_interval":
+            x = (value - K_RANGE[0]) / (K_RANGE[1] - K_RANGE[0])
+            return jnp.log(x) - jnp.log1p(-x)
+        if kind == "positive":
+            return jnp.log(value)
+        return value / scale
+
+    def initial(self) -> dict:
+        u = {
+            p: self._inverse(_kind(p), get_parameter(self.model, p), self.scales[p])
+            for p in self.paths
+        }
+        edge = self.model.surface.inner_edge()
+        for name in self.state_names:
+            value = self.y0[STATE_NAMES.index(name)]
+            if name == "rho":
+                u[name] = jnp.log(value - edge)
+            else:
+                u[name] = self._inverse("linear", value, self.scales[name])
+        return u
+
+    def unpack(self, u: dict) -> tuple[RollingSphere, jax.Array]:
+        """The model and initial state that u stands for."""
+        values = {p: self._forward(_kind(p), u[p], self.scales[p]) for p in self.paths}
+        model = with_parameters(self.model, values)
+        y0 = self.y0
+        for name in self.state_names:
+            i = STATE_NAMES.index(name)
+            if name == "rho":
+                value = model.surface.inner_edge() + jnp.exp(u[name])
+            else:
+                value = u[name] * self.scales[name]
+            y0 = y0.at[i].set(value)
+        return model, y0
+
+    def physical(self, u: dict) -> dict:
+        """The fitted values in the user's parameters: {path or state name: value}."""
+        model, y0 = self.unpack(u)
+        values = {p: get_parameter(model, p) for p in self.paths}
+        values.update({n: y0[STATE_NAMES.index(n)] for n in self.state_names})
+        return values
+
+
+@dataclasses.dataclass
+class OptimiseOutcome:
+    u: dict
+    history: list
+    steps: int
+    converged: bool
+    reason: str
+
+
+def _progress(steps: int, progress: bool, desc: str):
+    import sys
+
+    return tqdm(total=steps, desc=desc, disable=not (progress and sys.stderr.isatty()))
+
+
+def levenberg_marquardt(
+    residuals: Callable, u0: dict, *, steps: int, rtol: float, atol: float, progress: bool
+) -> OptimiseOutcome:
+    """optimistix Levenberg-Marquardt, driven step by step for a history and a progress bar.
+
+    The Jacobian is forward mode (a few parameters against many residuals).
+    """
+    solver = optx.LevenbergMarquardt(rtol=rtol, atol=atol)
+    fn = lambda u, args: (residuals(u), None)  # noqa: E731
+    options, tags = {"jac": "fwd"}, frozenset()
+    f_struct, aux_struct = jax.eval_shape(lambda: fn(u0, None))
+    state = eqx.filter_jit(solver.init)(fn, u0, None, options, f_struct, aux_struct, tags)
+
+    @eqx.filter_jit
+    def step(u, state):
+        u, state, _ = solver.step(fn, u, None, options, state, tags)
+        done, result = solver.terminate(fn, u, None, options, state, tags)
+        loss = 0.5 * jnp.sum(state.f_info.residual**2)
+        return u, state, done, result, loss
+
+    u, history = u0, []
+    with _progress(steps, progress, "fit (Levenberg-Marquardt)") as bar:
+        for i in range(steps):
+            new_u, state, done, result, loss = step(u, state)
+            if not all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(new_u)):
+                reason = "the optimiser produced a non-finite step"
+                return OptimiseOutcome(u, history, i, False, reason)
+            u = new_u
+            history.append(float(loss))
+            bar.update(1)
+            bar.set_postfix(loss=f"{float(loss):.3e}")
+            if bool(done):
+                ok = result == optx.RESULTS.successful
+                reason = "converged" if ok else "the optimiser stopped without converging"
+                return OptimiseOutcome(u, history, i + 1, bool(ok), reason)
+    return OptimiseOutcome(u, history, steps, False, f"no convergence within {steps} steps")
+
+
+def adam(
+    loss_fn: Callable, u0: dict, *, steps: int, learning_rate: float, rtol: float,
+    progress: bool, gradient: str = "reverse",
+) -> OptimiseOutcome:  # fmt: skip
+    """optax Adam with a cosine-decayed learning rate; stops when the loss stops improving.
+
+    `gradient`: "reverse" (`jax.value_and_grad`) or "forward" (`jax.jacfwd`, one tangent per
+    parameter).
+    """
+    schedule = optax.cosine_decay_schedule(learning_rate, steps, alpha=1e-2)
+    optimiser = optax.adam(schedule)
+    if gradient == "reverse":
+        value_and_grad = jax.value_and_grad(loss_fn)
+    else:
+        value_and_grad = lambda u: (loss_fn(u), jax.jacfwd(loss_fn)(u))  # noqa: E731
+
+    @eqx.filter_jit
+    def step(u, opt_state):
+        loss, grad = value_and_grad(u)
+        updates, opt_state = optimiser.update(grad, opt_state, u)
+        return optax.apply_updates(u, updates), opt_state, loss
+
+    u, opt_state, history = u0, optimiser.init(u0), []
+    window = 20
+    with _progress(steps, progress, "fit (Adam)") as bar:
+        for i in range(steps):
+            new_u, opt_state, loss = step(u, opt_state)
+            loss = float(loss)
+            if not np.isfinite(loss):
+                return OptimiseOutcome(u, history, i, False, "the loss became non-finite")
+            history.append(loss)
+            u = new_u
+            bar.update(1)
+            bar.set_postfix(loss=f"{loss:.3e}")
+            if len(history) > window:
+                before = history[-window - 1]
+                if before - min(history[-window:]) <= rtol * abs(before):
+                    return OptimiseOutcome(u, history, i + 1, True, "converged")
+    return OptimiseOutcome(u, history, steps, False, f"no convergence within {steps} steps")

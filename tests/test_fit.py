@@ -1,0 +1,163 @@
+"""Inverse design: gradients against finite differences, recovery from synthetic data, reports."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import spherejax as sj
+from spherejax import fit
+from spherejax._optimise import Parametrisation
+
+TARGET = sj.kepler.KeplerOrbit(10.0, 0.3, 1.0)
+WRONG_WELL = sj.RollingSphere(sj.PowerSurface(-0.8, 0.0, -0.9), k=0.0, g=1.0)
+
+
+def _sysid_data():
+    case = sj.cases.special_case(1, friction=True)
+    t_obs = np.linspace(0.0, 30.0, 200)
+    truth = sj.simulate(case.model, case.y0, 30.0, ts=t_obs)
+    noise = 1e-4 * np.random.default_rng(0).standard_normal((200, 2))
+    xy = np.stack([truth.x, truth.y], axis=-1) + noise
+    start = eqx.tree_at(
+        lambda m: (m.surface.a, m.drag.coeffs),
+        case.model,
+        (jnp.asarray(1.05), jnp.asarray([0.015])),
+    )
+    y0 = np.asarray(case.y0) * (1 + 0.01 * np.array([1, -1, 0, 1])) + np.array([0, 0, 0.01, 0])
+    return case, t_obs, xy, start, y0
+
+
+def _check_gradients(loss, u, forward_loss=None):
+    """Reverse (and forward) gradients against central differences, 1e-5 relative."""
+    reverse = jax.grad(loss)(u)
+    grads = [reverse] + ([jax.jacfwd(forward_loss)(u)] if forward_loss else [])
+    for key, value in u.items():
+        step = 1e-4 * max(1.0, abs(float(value)))
+        up, down = dict(u, **{key: value + step}), dict(u, **{key: value - step})
+        central = (float(loss(up)) - float(loss(down))) / (2 * step)
+        for grad in grads:
+            np.testing.assert_allclose(float(grad[key]), central, rtol=1e-5, err_msg=key)
+
+
+def _loss(residuals, adjoint):
+    return lambda u: 0.5 * jnp.sum(residuals(adjoint)(u) ** 2)
+
+
+def test_orbit_loss_gradients_match_finite_differences():
+    target = sj.kepler.KeplerOrbit(10.0, 0.3, 1.0, periapsis_angle=0.2)
+    setup = Parametrisation.build(
+        WRONG_WELL, TARGET.periapsis_state(), ("surface.a", "surface.n"), ("phidot",)
+    )
+    residuals = fit._orbit_residuals(setup, target, revolutions=1.0, num_points=60)
+    forward = _loss(residuals, sj.fit.diffrax.ForwardMode())
+    _check_gradients(_loss(residuals, None), setup.initial(), forward)
+
+
+def test_trajectory_loss_gradients_match_finite_differences():
+    _, t_obs, xy, start, y0 = _sysid_data()
+    setup = Parametrisation.build(start, y0, ("surface.a", "drag.coeffs", "k"), ("rho", "phi"))
+    positions = fit._position_residuals(jnp.asarray(t_obs[:50]), jnp.asarray(xy[:50]))
+    u = {key: jnp.squeeze(value) for key, value in setup.initial().items()}
+    shapes = {key: jnp.shape(value) for key, value in setup.initial().items()}
+
+    def loss(u):
+        u = {key: jnp.reshape(value, shapes[key]) for key, value in u.items()}
+        return 0.5 * jnp.sum(positions(*setup.unpack(u), None) ** 2)
+
+    _check_gradients(loss, u)
+
+
+def test_kepler_fit_recovers_the_gravity_well():
+    result = sj.fit.fit_to_orbit(WRONG_WELL, TARGET.periapsis_state(), TARGET, progress=False)
+    assert result.converged, result.message
+    # k = 0: the Kepler surface of GM = 1 is a = -GM/g = -1, n = -1 (DESIGN, gravity well).
+    np.testing.assert_allclose(result.values["surface.a"], -1.0, atol=1e-3)
+    np.testing.assert_allclose(result.values["surface.n"], -1.0, atol=1e-3)
+    assert result.history[-1] < 1e-3 * result.history[0]
+    assert isinstance(result.model, sj.RollingSphere)
+
+
+def test_system_identification_recovers_surface_drag_and_state_within_4_sigma():
+    case, t_obs, xy, start, y0 = _sysid_data()
+    result = sj.fit.fit_trajectory(
+        start, y0, t_obs, xy, params=("surface.a", "drag.coeffs"), progress=False
+    )
+    assert result.converged, result.message
+    assert result.degenerate == ()
+    truth = {"surface.a": 1.0, "drag.coeffs[0]": 0.01}
+    truth.update(zip(sj._sweep.STATE_NAMES, np.asarray(case.y0), strict=True))
+    fitted = dict(result.values)
+    fitted["drag.coeffs[0]"] = fitted.pop("drag.coeffs")[0]
+    for name, value in truth.items():
+        assert abs(fitted[name] - value) < 4 * result.stderr[name], name
+    assert abs(fitted["surface.a"] - 1.0) < 1e-3
+    np.testing.assert_allclose(result.noise, 1e-4, rtol=0.2)
+
+
+def test_degenerate_selection_is_reported_not_given_errors():
+    case, t_obs, xy, _, _ = _sysid_data()
+    free = sj.cases.special_case(1).model  # without drag only g / (1 + k) enters
+    result = sj.fit.fit_trajectory(
+        free,
+        case.y0,
+        t_obs[:40],
+        xy[:40],
+        params=("g", "k"),
+        fit_y0=False,
+        steps=3,
+        progress=False,
+    )
+    assert set(result.degenerate) == {"g", "k"}
+    assert np.isnan(result.stderr["g"]) and np.isnan(result.stderr["k"])
+    assert "degenerate selection: g, k" in result.message
+
+
+def test_impossible_target_reports_non_convergence_without_nan():
+    # On a = -2 the sphere feels GM = 2 / (1 + k) >= 1.2 for 0 <= k <= 2/3: GM = 1 is out of reach.
+    steep = sj.RollingSphere(sj.PowerSurface(-2.0, 0.0, -1.0), k=0.3, g=1.0)
+    result = sj.fit.fit_to_orbit(
+        steep, TARGET.periapsis_state(), TARGET, params=("k",), steps=30, progress=False
+    )
+    assert not result.converged
+    assert "not reached" in result.message or "no convergence" in result.message
+    assert np.isfinite(result.loss) and 0 <= result.values["k"] <= 2 / 3
+
+
+def test_step_limit_is_reported():
+    steep = sj.RollingSphere(sj.PowerSurface(-0.05, 0.0, -1.0), k=0.0, g=1.0)
+    result = sj.fit.fit_to_orbit(steep, TARGET.periapsis_state(), TARGET, steps=2, progress=False)
+    assert not result.converged and result.message == "no convergence within 2 steps"
+    assert np.isfinite(result.loss) and np.all(np.isfinite(result.y0))
+
+
+def test_refuses_bad_selections():
+    with pytest.raises(ValueError, match="'surface.q' is not a parameter"):
+        Parametrisation.build(WRONG_WELL, TARGET.periapsis_state(), ("surface.q",), ())
+    with pytest.raises(ValueError, match="must start > 0"):
+        flat = sj.RollingSphere(sj.PowerSurface(), g=0.0)
+        Parametrisation.build(flat, TARGET.periapsis_state(), ("g",), ())
+    with pytest.raises(ValueError, match="fit_y0 names"):
+        Parametrisation.build(WRONG_WELL, TARGET.periapsis_state(), (), ("speed",))
+
+
+def test_zero_precession_design_matches_the_analytic_profile():
+    """z = -1/rho + c1 rho^-5 + c2 rho^-9 on [2, 6]; exact answer f' = sqrt(2 / (1 + (rho/R)^4))."""
+    surface = sj.FunctionSurface(
+        lambda rho, c: -1 / rho + c[0] * rho**-5 + c[1] * rho**-9, jnp.asarray([0.01, -0.01])
+    )
+    model = sj.RollingSphere(surface, k=0.4, g=1.0)
+    result = sj.fit.fit_closed_orbits(model, (2.0, 6.0), params=("surface.params",), progress=False)
+    assert result.converged, result.message
+    radii = np.linspace(2.0, 6.0, 50)
+    angle = np.asarray(sj.analysis.small_oscillation_apsidal_angle(result.model, radii))
+    kepler = np.asarray(sj.analysis.small_oscillation_apsidal_angle(model, radii))  # near 1/rho
+    # Two terms leave the series' next term, (R/rho)^12 ~ 1e-5 of f' at rho = 2, unfitted.
+    assert np.max(np.abs(angle / (2 * np.pi) - 1)) < 1e-3 * np.max(np.abs(kepler / (2 * np.pi) - 1))
+    # Far out f' -> 1/rho^2 = sqrt(2) R^2 / rho^2, so R^2 = 1/sqrt(2).
+    analytic = np.sqrt(2 / (1 + radii**4 / 0.5))
+    slope = np.asarray(jax.vmap(result.model.surface.slope)(jnp.asarray(radii)))
+    np.testing.assert_allclose(slope, analytic, rtol=1e-4)
+    # The series of the analytic profile: c1 = R^4 / 10 = 1/20, c2 = -R^8 / 24 = -1/96.
+    np.testing.assert_allclose(result.values["surface.params"], [1 / 20, -1 / 96], rtol=0.05)
