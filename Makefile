@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/spherejax demo --out figures
+	$(BIN)/spherejax reproduce --out figures
 
 test: $(STAMP)
 	$(BIN)/ruff check spherejax tests benchmarks
@@ -29,6 +29,8 @@ format: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/eom_overhead.py
+	$(BIN)/python benchmarks/sweep_throughput.py
+	$(BIN)/python benchmarks/gradients.py
 
 clean:
 	rm -rf $(VENV) figures .pytest_cache .ruff_cache

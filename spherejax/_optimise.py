@@ -8,6 +8,7 @@ own parameters.
 """
 
 import dataclasses
+import sys
 from collections.abc import Callable, Sequence
 
 import equinox as eqx
@@ -127,8 +128,6 @@ class OptimiseOutcome:
 
 
 def _progress(steps: int, progress: bool, desc: str):
-    import sys
-
     return tqdm(total=steps, desc=desc, disable=not (progress and sys.stderr.isatty()))
 
 

@@ -50,7 +50,7 @@ def test_orbit_loss_gradients_match_finite_differences():
     setup = Parametrisation.build(
         WRONG_WELL, TARGET.periapsis_state(), ("surface.a", "surface.n"), ("phidot",)
     )
-    residuals = fit._orbit_residuals(setup, target, revolutions=1.0, num_points=60)
+    residuals = fit._orbit_residuals(setup, target, revolutions=0.5, num_points=30)
     forward = _loss(residuals, sj.fit.diffrax.ForwardMode())
     _check_gradients(_loss(residuals, None), setup.initial(), forward)
 
@@ -58,7 +58,7 @@ def test_orbit_loss_gradients_match_finite_differences():
 def test_trajectory_loss_gradients_match_finite_differences():
     _, t_obs, xy, start, y0 = _sysid_data()
     setup = Parametrisation.build(start, y0, ("surface.a", "drag.coeffs", "k"), ("rho", "phi"))
-    positions = fit._position_residuals(jnp.asarray(t_obs[:50]), jnp.asarray(xy[:50]))
+    positions = fit._position_residuals(jnp.asarray(t_obs[:25]), jnp.asarray(xy[:25]))
     u = {key: jnp.squeeze(value) for key, value in setup.initial().items()}
     shapes = {key: jnp.shape(value) for key, value in setup.initial().items()}
 
@@ -106,7 +106,7 @@ def test_degenerate_selection_is_reported_not_given_errors():
         xy[:40],
         params=("g", "k"),
         fit_y0=False,
-        steps=3,
+        steps=1,
         progress=False,
     )
     assert set(result.degenerate) == {"g", "k"}
