@@ -81,7 +81,7 @@ def main() -> None:
     grads = {name: np.asarray(variants[name](theta)) for name in list(variants)[1:4]}
     reference = grads["forward_mode_jacfwd"]
     agreement = {
-        name: float(np.max(np.abs(g - reference) / (np.abs(reference) + 1e-12)))
+        name: float(np.max(np.abs(g - reference)) / np.max(np.abs(reference)))
         for name, g in grads.items()
     }
     base = times["forward_solve"]
@@ -94,7 +94,7 @@ def main() -> None:
                 "seconds": times,
                 "cost_over_forward_solve": {k: v / base for k, v in times.items()},
                 "goal": 3.0,
-                "max_relative_difference_to_forward_mode": agreement,
+                "max_difference_to_forward_mode_over_largest_component": agreement,
             },
             indent=2,
         )
