@@ -69,6 +69,21 @@ def test_trajectory_loss_gradients_match_finite_differences():
     _check_gradients(loss, u)
 
 
+def test_precession_loss_gradients_match_finite_differences():
+    surface = sj.FunctionSurface(
+        lambda rho, c: -1 / rho + c[0] * rho**-5 + c[1] * rho**-9, jnp.asarray([0.03, -0.02])
+    )
+    model = sj.RollingSphere(surface, k=0.4, g=1.0)
+    setup = Parametrisation.build(model, jnp.asarray([2.0, 0.0, 0.0, 1.0]), ("surface.params",), ())
+    residuals = fit._precession_residuals(setup, (2.0, 6.0), 16)(None)
+    u0 = setup.initial()["surface.params"]
+
+    def loss(u):
+        return 0.5 * jnp.sum(residuals({"surface.params": jnp.stack([u["c0"], u["c1"]])}) ** 2)
+
+    _check_gradients(loss, {"c0": u0[0], "c1": u0[1]})
+
+
 def test_kepler_fit_recovers_the_gravity_well():
     result = sj.fit.fit_to_orbit(WRONG_WELL, TARGET.periapsis_state(), TARGET, progress=False)
     assert result.converged, result.message
