@@ -4,7 +4,7 @@
     spherejax simulate (CONFIG.toml | --case C) [--friction] [--t1 T] [--plot F] [--animate F]
                        [--json] [--out F.csv|F.npz]
     spherejax sweep CONFIG.toml               a resumable sweep into a zarr store
-    spherejax fit CONFIG.toml [--plot F]      fitted parameters as JSON
+    spherejax fit CONFIG.toml [--plot F]      fitted parameters as JSON (exit 1: not converged)
 
 A configuration error exits with code 2 and one line naming the file, the key and what is
 allowed (see `spherejax._config` for the sections).
