@@ -90,9 +90,9 @@ def _optimise(setup, residuals, *, method, steps, rtol, atol, learning_rate, pro
     raise ValueError(f"method must be 'lm' or 'adam', got {method!r}.")
 
 
-def _result(setup, outcome, residuals, **extra) -> FitResult:
+def _result(setup, outcome, final_residuals, **extra) -> FitResult:
     model, y0 = setup.unpack(outcome.u)
-    loss = float(0.5 * jnp.sum(residuals(None)(outcome.u) ** 2))
+    loss = float(0.5 * jnp.sum(jnp.asarray(final_residuals) ** 2))
     values = {k: np.asarray(v) for k, v in setup.physical(outcome.u).items()}
     return FitResult(
         model=model, y0=np.asarray(y0), values=values, loss=loss, history=outcome.history,
@@ -180,7 +180,7 @@ def fit_to_orbit(
         setup, residuals, method=method, steps=steps, rtol=rtol, atol=atol,
         learning_rate=learning_rate, progress=progress, gradient=gradient,
     )  # fmt: skip
-    result = _result(setup, outcome, residuals)
+    result = _result(setup, outcome, residuals(None)(outcome.u))
     if result.converged and result.loss > loss_tol:
         result.converged = False
         result.message = (
@@ -293,14 +293,17 @@ def fit_trajectory(
         return positions(m, start, diffrax.ForwardMode())
 
     names, flat, unflatten = _flatten(values)
-    jacobian = jax.jacfwd(lambda v: physical_residuals(unflatten(v)))(flat)
-    covariance, noise, degenerate = _covariance(
-        np.asarray(jacobian), np.asarray(physical_residuals(values)), names
-    )
+
+    def residuals_twice(vector):  # the Jacobian and, as aux, the residuals in one pass
+        r = physical_residuals(unflatten(vector))
+        return r, r
+
+    jacobian, final = jax.jacfwd(residuals_twice, has_aux=True)(flat)
+    covariance, noise, degenerate = _covariance(np.asarray(jacobian), np.asarray(final), names)
     errors = np.full(len(names), np.nan) if covariance is None else np.sqrt(np.diag(covariance))
     stderr = dict(zip(names, errors, strict=True))
     result = _result(
-        setup, outcome, residuals, stderr=stderr, covariance=covariance, noise=noise,
+        setup, outcome, final, stderr=stderr, covariance=covariance, noise=noise,
         degenerate=degenerate,
     )  # fmt: skip
     if degenerate:
@@ -350,4 +353,4 @@ def fit_closed_orbits(
     outcome = levenberg_marquardt(
         residuals(None), setup.initial(), steps=steps, rtol=rtol, atol=atol, progress=progress
     )
-    return _result(setup, outcome, residuals)
+    return _result(setup, outcome, residuals(None)(outcome.u))
