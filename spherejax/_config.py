@@ -134,6 +134,7 @@ def model_and_state(config: dict):
     from ._drag import PowerSeriesDrag
     from ._model import RollingSphere
     from ._surface import PowerSurface
+    from ._types import STATE_NAMES
 
     surface = PowerSurface(**config.get("surface", {}))
     drag = config.get("drag", {}).get("coeffs")
@@ -143,7 +144,7 @@ def model_and_state(config: dict):
     except ValueError as error:
         raise ConfigError(f"{config['_path']}: {error}") from None
     initial = config["initial"]
-    y0 = [initial.get(name, 0.0) for name in ("rho", "rhodot", "phi", "phidot")]
+    y0 = [initial.get(name, 0.0) for name in STATE_NAMES]
     if not bool(model.valid_state(jnp.asarray(y0, dtype=float))):
         raise ConfigError(
             f"{config['_path']}: initial.rho = {y0[0]} is outside the surface's domain"

@@ -21,7 +21,7 @@ from tqdm.auto import tqdm
 
 from ._model import RollingSphere
 from ._params import get_parameter, with_parameters
-from ._sweep import STATE_NAMES
+from ._types import STATE_NAMES
 
 K_RANGE = (0.0, 2.0 / 3.0)
 _POSITIVE_ROOTS = ("m", "g", "mu_static", "rolling_resistance", "resistance_speed", "drag")
@@ -30,7 +30,7 @@ _POSITIVE_ROOTS = ("m", "g", "mu_static", "rolling_resistance", "resistance_spee
 def _kind(path: str) -> str:
     if path == "k":
         return "unit_interval"
-    if path.split(".")[0] in _POSITIVE_ROOTS or path == "rho":
+    if path.split(".")[0] in _POSITIVE_ROOTS:
         return "positive"
     return "linear"
 

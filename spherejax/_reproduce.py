@@ -12,7 +12,7 @@ import numpy as np
 
 from . import cases, plot
 from ._integrate import simulate
-from ._trajectory import Trajectory
+from ._trajectory import Trajectory, relative_energy_change
 
 # Verdicts of docs/paper-audit.md, where the equations and the paper's text or figures differ.
 VERDICTS = {
@@ -35,16 +35,15 @@ VERDICTS = {
 
 def trajectory_summary(traj: Trajectory) -> dict:
     """Status, time reached, steps, rho range and the largest relative change of E and L_z."""
-    energy, lz, rho = (np.asarray(x) for x in (traj.energy, traj.angular_momentum, traj.rho))
-    keep = np.isfinite(energy)
-    scale = abs(float(traj.kinetic_energy[0])) + abs(float(traj.potential_energy[0])) or 1.0
+    lz, rho = np.asarray(traj.angular_momentum), np.asarray(traj.rho)
+    keep = np.isfinite(lz)
     return {
         "status": traj.message,
         "t_end": float(traj.t_end),
         "num_steps": int(traj.num_steps),
         "rho_min": float(np.nanmin(rho)),
         "rho_max": float(np.nanmax(rho)),
-        "energy_drift_relative": float(np.max(np.abs(energy[keep] - energy[0])) / scale),
+        "energy_drift_relative": float(relative_energy_change(traj.model, traj.ys[0], traj.ys)),
         "angular_momentum_drift_relative": float(
             np.max(np.abs(lz[keep] - lz[0])) / (abs(lz[0]) or 1.0)
         ),

@@ -27,9 +27,9 @@ from ._model import RollingSphere
 from ._params import check_parameters, get_parameter, with_parameters
 from ._status import Status
 from ._sweep_store import SweepResult, SweepStore
-from ._types import ArrayLike
+from ._trajectory import relative_energy_change
+from ._types import STATE_NAMES, ArrayLike
 
-STATE_NAMES = ("rho", "rhodot", "phi", "phidot")
 FORMAT_VERSION = 1
 """Bumped whenever the stored fields or their meaning change, so that old stores are refused."""
 
@@ -63,23 +63,17 @@ def sweep_grid(
 
 
 def _summarise(model, p, y0, samples, y_end):
-    """rho_min, rho_max, z_min over the samples and the end state, and the largest |E - E0|.
-
-    The energy change is relative to T0 + |V0| (or absolute where that is 0); with drag it is the
-    energy dissipated, without drag the integration error.
-    """
+    """rho_min, rho_max, z_min and the relative energy change over samples and end state."""
     m = with_parameters(model, p)
     states = jnp.concatenate([samples, y_end[None]])
     heights = jax.vmap(m.surface.height)(states[:, 0])
-    energy = jax.vmap(m.energy)(states)
-    scale = jnp.abs(m.kinetic_energy(y0)) + jnp.abs(m.potential_energy(y0))
-    scale = jnp.where(scale > 0, scale, 1.0)
-    drift = jnp.nanmax(jnp.abs(energy - m.energy(y0))) / scale
+    drift = relative_energy_change(m, y0, states)
     return jnp.nanmin(states[:, 0]), jnp.nanmax(states[:, 0]), jnp.nanmin(heights), drift
 
 
 @eqx.filter_jit
-def _sweep_chunk(model, params, y0s, ts, t0, t1, rtol, atol, max_steps):
+def _sweep_chunk(model, params, y0s, ts, t0, t1, rtol, atol, max_steps, trajectories):
+    """The summaries of one chunk, and its samples as "ys" only when `trajectories`."""
     initial, index = _initial_statuses(model, params, y0s)
     samples, status, t_end, steps, y_end, _ = _solve_batch(
         model, params, y0s, initial, index, ts, t0, t1, rtol, atol, max_steps, (),
@@ -88,7 +82,7 @@ def _sweep_chunk(model, params, y0s, ts, t0, t1, rtol, atol, max_steps):
     rho_min, rho_max, z_min, drift = jax.vmap(lambda *a: _summarise(model, *a))(
         params, y0s, samples, y_end
     )
-    return {
+    out = {
         "status": status.astype(jnp.int8),
         "t_end": t_end,
         "final": y_end,
@@ -97,8 +91,8 @@ def _sweep_chunk(model, params, y0s, ts, t0, t1, rtol, atol, max_steps):
         "z_min": z_min,
         "energy_drift": drift,
         "num_steps": steps.astype(jnp.int64),
-        "ys": samples,
     }
+    return dict(out, ys=samples) if trajectories else out
 
 
 def _fingerprint(model, y0s, params, settings) -> str:
@@ -210,7 +204,15 @@ def sweep(
     devices = np.array(jax.local_devices())
     sharding = NamedSharding(Mesh(devices, ("batch",)), PartitionSpec("batch"))
     padded = math.ceil(chunk / devices.size) * devices.size
-    solve_args = (jnp.asarray(ts), float(t0), float(t1), rtol, atol, int(max_steps))
+    solve_args = (
+        jnp.asarray(ts),
+        float(t0),
+        float(t1),
+        rtol,
+        atol,
+        int(max_steps),
+        bool(trajectories),
+    )
     row_counts = [min(size, (i + 1) * chunk) - i * chunk for i in range(done.size)]
     bar = tqdm(
         total=sum(row_counts[i] for i in mine), unit="traj", dynamic_ncols=True,
@@ -221,8 +223,6 @@ def sweep(
         for i in (int(i) for i in mine):
             rows = slice(i * chunk, i * chunk + row_counts[i])
             out = _run_chunk(model, y0s, params, rows, padded, sharding, solve_args)
-            if not trajectories:
-                out.pop("ys")
             if writer is None:
                 for name, value in out.items():
                     fields[name][rows] = value

@@ -14,6 +14,17 @@ def _per_state(method, ys: Array) -> Array:
     return jnp.vectorize(method, signature="(4)->()")(ys)
 
 
+def relative_energy_change(model: RollingSphere, y0: Array, states: Array) -> Array:
+    """The largest |E - E0| over states (..., 4), relative to T0 + |V0| at y0.
+
+    Absolute where T0 + |V0| is 0; NaN states are skipped. Without drag it is the integration
+    error, with drag the energy dissipated.
+    """
+    scale = jnp.abs(model.kinetic_energy(y0)) + jnp.abs(model.potential_energy(y0))
+    scale = jnp.where(scale > 0, scale, 1.0)
+    return jnp.nanmax(jnp.abs(_per_state(model.energy, states) - model.energy(y0))) / scale
+
+
 class Trajectory(eqx.Module):
     """The result of `simulate`. Sample fields are (T,) or (N, T); samples after `t_end` are NaN.
 

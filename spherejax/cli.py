@@ -106,7 +106,8 @@ def _sweep(args) -> int:
 
     from . import _config
     from ._params import parameter_paths
-    from ._sweep import STATE_NAMES, sweep, sweep_grid
+    from ._sweep import sweep, sweep_grid
+    from ._types import STATE_NAMES
 
     config = _config.load(args.config)
     model, y0 = _config.model_and_state(config)

@@ -25,8 +25,7 @@ from ._integrate import simulate
 from ._model import RollingSphere
 from ._optimise import Parametrisation, adam, levenberg_marquardt
 from ._params import with_parameters
-from ._sweep import STATE_NAMES
-from ._types import ArrayLike
+from ._types import STATE_NAMES, ArrayLike
 from .kepler import KeplerOrbit
 
 DEGENERACY_CONDITION = 1e10

@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from . import analysis
 from ._status import Status
 from ._trajectory import Trajectory
+from ._types import STATE_NAMES
 
 
 def _finite(traj: Trajectory, *fields: str) -> list[np.ndarray]:
@@ -94,7 +95,7 @@ def keplerian_deviation(
 
 def coordinates(traj: Trajectory, title: str | None = None) -> Figure:
     """rho, rhodot, phi and phidot against time, like the paper's Figs. 15-16."""
-    t, *values = _finite(traj, "t", "rho", "rhodot", "phi", "phidot")
+    t, *values = _finite(traj, "t", *STATE_NAMES)
     labels = (r"$\rho$ [m]", r"$\dot\rho$ [m/s]", r"$\varphi$ [rad]", r"$\dot\varphi$ [rad/s]")
     fig = Figure(figsize=(8, 6), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True)

@@ -9,6 +9,7 @@ import pytest
 import spherejax as sj
 from spherejax import fit
 from spherejax._optimise import Parametrisation
+from spherejax._types import STATE_NAMES
 
 TARGET = sj.kepler.KeplerOrbit(10.0, 0.3, 1.0)
 WRONG_WELL = sj.RollingSphere(sj.PowerSurface(-0.8, 0.0, -0.9), k=0.0, g=1.0)
@@ -102,7 +103,7 @@ def test_system_identification_recovers_surface_drag_and_state_within_4_sigma():
     assert result.converged, result.message
     assert result.degenerate == ()
     truth = {"surface.a": 1.0, "drag.coeffs[0]": 0.01}
-    truth.update(zip(sj._sweep.STATE_NAMES, np.asarray(case.y0), strict=True))
+    truth.update(zip(STATE_NAMES, np.asarray(case.y0), strict=True))
     fitted = dict(result.values)
     fitted["drag.coeffs[0]"] = fitted.pop("drag.coeffs")[0]
     for name, value in truth.items():

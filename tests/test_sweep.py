@@ -237,3 +237,16 @@ def test_phase_diagram_matches_the_analytic_separatrix():
             assert np.isinf(analysis.turning_points(case.model, y0s[i])[1])
             assert result.status[i] == Status.SUCCESS
             assert result.final[i, 0] > 20 and result.final[i, 1] > 0
+
+
+def test_trajectories_on_request_in_memory_and_in_the_store(tmp_path):
+    case = sj.cases.special_case(1)
+    y0s = np.stack([case.y0, np.asarray(case.y0) * 1.1])
+    traj = sj.simulate(case.model, y0s, 5.0, num_points=21)
+    in_memory = sj.sweep(case.model, y0s, 5.0, num_points=21, trajectories=True, progress=False)
+    store = tmp_path / "with_samples.zarr"
+    sj.sweep(case.model, y0s, 5.0, num_points=21, trajectories=True, store=store)
+    for result in (in_memory, sj.SweepResult.load(store)):
+        np.testing.assert_allclose(result.ys, traj.ys, rtol=1e-12)
+        np.testing.assert_allclose(result.t, traj.t)
+    assert sj.sweep(case.model, y0s, 5.0, num_points=21, progress=False).ys is None
