@@ -26,8 +26,8 @@ def guarded_power(x: ArrayLike, n: ArrayLike) -> Array:
     Defined for x > 0 with any n, x < 0 with integer n, and x = 0 with n >= 0 (the value at 0 for
     n < 0 is inf). Elsewhere (x < 0 with fractional n) the value is NaN with zero derivatives.
     `log` only ever sees positive arguments (the double-`where` trick), and a custom derivative
-    rule, d/dx x**n = n x**n / x and d/dn x**n = log|x| x**n, reuses the value; at x = 0 it
-    applies n x**(n-1) exactly, so derivatives of every order are right there too (the floor
+    rule, d/dx x**n = n x**(n-1) (a guarded power again) and d/dn x**n = log|x| x**n; at x = 0
+    it applies n x**(n-1) exactly, so derivatives of every order are right there too (the floor
     of z = (rho - 2)**2 has curvature 2, the apex of a cone slope 1). An infinite derivative
     (at x = 0 for n < 1, off the domain) is reported as 0.
 
@@ -55,13 +55,15 @@ def _guarded_power_jvp(primals, tangents):
     # Off the domain (NaN) and at a singular zero base (inf) both derivatives are 0.
     safe_value = jnp.where(jnp.isfinite(value), value, 0.0)
     nonzero = x != 0
-    # n x^(n-1) = n x^n / x away from 0 (reusing x^n); at 0 it is n [n == 1], and so on by
-    # _zero_base_power's own rule for every higher order. Both branches are finite, so they are
-    # blended arithmetically (a jnp.where here fails to lower under vmap of a second derivative).
+    # n x^(n-1) is itself a guarded power away from 0 (never n x^n / x: for n = 1 its derivative
+    # 1/x - x/x^2 is rounding error of size eps/x, a curvature of 0.1 at the apex of a cone); at
+    # 0 it is n [n == 1], and so on by _zero_base_power's own rule for every higher order. Both
+    # branches are finite, so they are blended arithmetically (a jnp.where here fails to lower
+    # under vmap of a second derivative).
     away = jnp.asarray(nonzero, dtype=value.dtype)
-    d_dx = away * n * safe_value / jnp.where(nonzero, x, 1.0) + (1 - away) * n * _zero_base_power(
-        x, n - 1
-    )
+    lower = guarded_power(jnp.where(nonzero, x, 1.0), n - 1)
+    lower = jnp.where(jnp.isfinite(value), lower, 0.0)
+    d_dx = away * n * lower + (1 - away) * n * _zero_base_power(x, n - 1)
     d_dn = safe_value * _log_abs_nonzero(x)  # 0 at x = 0, where log|x| is replaced by 0
     return value, d_dx * dx + d_dn * dn
 
