@@ -209,9 +209,13 @@ class RollingSphere(eqx.Module):
         return jax.jvp(velocity, (q,), (qdot,))[1]
 
     def _normal_parts(self, q: Coords, qdot: Coords) -> tuple[Scalar, Scalar]:
-        """(a.n, n_z); J qddot is tangent, so a.n = ((dJ/dt) qdot).n (velocity and curvature)."""
-        normal = self.unit_normal(q)
-        return self._curvature_acceleration(q, qdot) @ normal, normal[2]
+        """(a.n, n_z). J qddot is tangent, so a.n is the surface's second fundamental form on the
+        velocity, (f'' rhodot^2 + f' rho phidot^2) / sqrt(1 + f'^2): velocity and curvature only.
+        """
+        rho, rhodot, phidot = q[0], qdot[0], qdot[1]
+        slope, curvature = jax.jvp(self.surface.slope, (rho,), (jnp.ones_like(rho),))
+        root = jnp.sqrt(1 + slope**2)
+        return (curvature * rhodot**2 + slope * rho * phidot**2) / root, 1 / root
 
     def _normal_force(self, q: Coords, qdot: Coords) -> Scalar:
         a_normal, normal_z = self._normal_parts(q, qdot)
