@@ -31,6 +31,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/eom_overhead.py
 	$(BIN)/python benchmarks/sweep_throughput.py
 	$(BIN)/python benchmarks/gradients.py
+	$(BIN)/python benchmarks/event_location.py
 
 clean:
 	rm -rf $(VENV) figures .pytest_cache .ruff_cache

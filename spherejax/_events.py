@@ -54,8 +54,8 @@ SLIP_STOP = Stop(_slip, Status.SLIP, "the friction k m |a_t| reached mu_static N
 
 
 def _steepness(t, y, model: RollingSphere):
-    slope = jnp.abs(model.surface.slope(y[0]))
-    return jnp.log(MAX_SLOPE) - jnp.log(jnp.maximum(slope, 1e-300))
+    # Smooth everywhere, also where the slope is 0 (a log |f'| would be singular there).
+    return 1.0 - (model.surface.slope(y[0]) / MAX_SLOPE) ** 2
 
 
 def _axis(t, y, model: RollingSphere):
@@ -69,12 +69,13 @@ def _domain_edge(t, y, model: RollingSphere):
 DOMAIN_EDGE_STOP = Stop(
     _domain_edge, Status.SINGULAR, "the sphere reached the edge of the surface's domain"
 )
+STEEPNESS_STOP = Stop(
+    _steepness,
+    Status.SINGULAR,
+    f"the surface's slope passed {MAX_SLOPE:.0e}: the sphere fell into its singular centre",
+)
 VALIDITY_STOPS = (
-    Stop(
-        _steepness,
-        Status.SINGULAR,
-        f"the surface's slope passed {MAX_SLOPE:.0e}: the sphere fell into its singular centre",
-    ),
+    STEEPNESS_STOP,
     Stop(_axis, Status.SINGULAR, "the sphere reached the symmetry axis rho = 0"),
     DOMAIN_EDGE_STOP,
 )
@@ -101,17 +102,15 @@ def initial_status(model: RollingSphere, y0: State) -> tuple[Scalar, Scalar]:
     """The status of a state before any step, and the index of its stop (-1 for none).
 
     INVALID_INPUT off the domain or non-finite; LIFTOFF where N < 0 already; SLIP where the
-    friction already exceeds mu_static N; SUCCESS where the solve may start.
+    friction already exceeds mu_static N; SINGULAR where the slope already exceeds MAX_SLOPE;
+    SUCCESS where the solve may start.
     """
-    stops = contact_stops(model)
-    normal = model.normal_force(y0)
+    # The first stops of all_stops, so that their indices are the same there.
+    stops = contact_stops(model) + (STEEPNESS_STOP,)
     status, index = jnp.asarray(Status.SUCCESS), jnp.asarray(-1)
-    if model.mu_static is not None:
-        slips = model.friction_force(y0) > model.mu_static * normal
-        status = jnp.where(slips, Status.SLIP, status)
-        index = jnp.where(slips, stops.index(SLIP_STOP), index)
-    lifts = normal < 0
-    status = jnp.where(lifts, Status.LIFTOFF, status)
-    index = jnp.where(lifts, stops.index(LIFTOFF_STOP), index)
+    for i, stop in reversed(list(enumerate(stops))):  # the first violated stop wins
+        violated = stop.condition(0.0, y0, model) < 0
+        status = jnp.where(violated, stop.status, status)
+        index = jnp.where(violated, i, index)
     valid = model.valid_state(y0)
     return jnp.where(valid, status, Status.INVALID_INPUT), jnp.where(valid, index, -1)

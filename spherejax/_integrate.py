@@ -13,34 +13,49 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
-from ._events import DOMAIN_EDGE_STOP, EDGE_TOLERANCE, Event, Stop, all_stops, initial_status
+from ._events import DOMAIN_EDGE_STOP, EDGE_TOLERANCE, Event, all_stops, initial_status
 from ._model import RollingSphere, concrete_values
 from ._params import with_parameters
 from ._status import Status
 from ._trajectory import Trajectory
 from ._types import Array, ArrayLike, Float, Scalar, State
+from ._watch import GuardedSolver, StopWatch
 
 DEFAULT_MAX_STEPS = 1_000_000
 DTMIN_FRACTION = 1e-13
 """dtmin as a fraction of t1 - t0: a step this small means the solution is no longer finite."""
+EVENT_TIME_RTOL = 8
+"""An event time is located to EVENT_TIME_RTOL machine epsilons of |t| and of t1 - t0."""
 
 
 class SimulationError(RuntimeError):
     """Raised by `simulate(..., throw=True)` when an unbatched solve does not succeed."""
 
 
-def _status_from_result(sol: diffrax.Solution, stops: Sequence[Stop]) -> tuple[Array, Array]:
-    """Map diffrax's result to an `sj.Status` code and the index of the stop that fired (or -1)."""
+def stage_loop(adjoint: diffrax.AbstractAdjoint) -> str | None:
+    """The Runge–Kutta stage loop that diffrax's `adjoint` would choose ("lax" for forward mode,
+    "bounded" for recursive checkpointing), which it cannot set through `GuardedSolver`."""
+    if isinstance(adjoint, diffrax.ForwardMode):
+        return "lax"
+    if isinstance(adjoint, diffrax.RecursiveCheckpointAdjoint):
+        return "bounded"
+    return None
+
+
+def _status_from_result(result: diffrax.RESULTS, stop_status: Array) -> Array:
+    """Map diffrax's result to an `sj.Status` code; `stop_status` is the status of the stop that
+    fired, used where an event ended the solve.
+
+    A collapsed step (dtmin) and a non-finite state are NONFINITE; a failure of the event's
+    root finder (a result optimistix reports) is EVENT_NOT_LOCATED.
+    """
     results = diffrax.RESULTS
-    status = jnp.where(sol.result == results.successful, Status.SUCCESS, Status.NONFINITE)
-    status = jnp.where(sol.result == results.max_steps_reached, Status.MAX_STEPS, status)
-    fired = jnp.stack(sol.event_mask)
-    index = jnp.argmax(fired)
-    stopped = sol.result == results.event_occurred
-    status = jnp.where(stopped, jnp.asarray([stop.status for stop in stops])[index], status)
-    return status, jnp.where(stopped, index, -1)
+    status = jnp.where(result == results.successful, Status.SUCCESS, Status.EVENT_NOT_LOCATED)
+    for failure in (results.dt_min_reached, results.nonfinite, results.internal_error):
+        status = jnp.where(result == failure, Status.NONFINITE, status)
+    status = jnp.where(result == results.max_steps_reached, Status.MAX_STEPS, status)
+    return jnp.where(result == results.event_occurred, stop_status, status)
 
 
 def _solve_one(
@@ -57,43 +72,50 @@ def _solve_one(
 ):
     scales = model.natural_scales(y0)
     stops = all_stops(model, events)
+    watch = StopWatch(model, scales, t0, y0 / scales, stops)
 
     def field(t, u, args):
         return model.vector_field(t, u * scales) / scales
 
-    cond_fns = tuple(
-        (lambda t, y, args, _stop=stop, **kwargs: _stop.condition(t, y * scales, model))
-        for stop in stops
-    )
-    event = diffrax.Event(cond_fns, root_finder=optx.Newton(rtol=rtol, atol=atol))
     controller = diffrax.PIDController(
         rtol=rtol, atol=atol, dtmin=DTMIN_FRACTION * (t1 - t0), force_dtmin=False
     )
-    saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)])
+    saveat = diffrax.SaveAt(
+        subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)], solver_state=True
+    )
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(field),
-        diffrax.Dopri8(),
+        GuardedSolver(diffrax.Dopri8(scan_kind=stage_loop(adjoint))),
         t0,
         t1,
         dt0=None,
         y0=y0 / scales,
+        args=watch,
         saveat=saveat,
         stepsize_controller=controller,
         max_steps=max_steps,
         throw=False,
-        event=event,
+        event=watch.event(EVENT_TIME_RTOL * float(jnp.finfo(y0.dtype).eps), t1 - t0),
         adjoint=adjoint,
     )
+    # An event's time and state come from its root find, any other end from the last accepted
+    # step (see GuardedSolver).
+    stopped = sol.result == diffrax.RESULTS.event_occurred
+    _, t_accepted, u_accepted = sol.solver_state
+    t_end = jnp.where(stopped, sol.ts[1][0], t_accepted)
+    u_end = jnp.where(stopped, sol.ys[1][0], u_accepted)
+    stop_index = jnp.where(stopped, watch.which(t_end, u_end), -1)
+    status = _status_from_result(sol.result, jnp.asarray([s.status for s in stops])[stop_index])
     # Overflowing inputs can make diffrax's first step, and so its time, NaN: nothing was reached.
-    t_end = jnp.where(jnp.isfinite(sol.ts[1][0]), sol.ts[1][0], t0)
-    y_end = sol.ys[1][0] * scales
-    status, stop_index = _status_from_result(sol, stops)
+    finite_time = jnp.isfinite(t_end)
+    t_end = jnp.where(finite_time, t_end, t0)
+    y_end = u_end * scales
     reached = ts <= t_end
     samples = jnp.where(reached[:, None], sol.ys[0] * scales, jnp.nan)
     # diffrax leaves a sample at t0 unwritten (inf) when no step is ever accepted.
     samples = jnp.where((ts == t0)[:, None], y0, samples)
     finite = jnp.all(jnp.isfinite(samples) | ~reached[:, None]) & jnp.all(jnp.isfinite(y_end))
-    finite = finite & jnp.isfinite(sol.ts[1][0])
+    finite = finite & finite_time
     status = jnp.where(finite, status, Status.NONFINITE)
     margin = jnp.abs(model.surface.domain_margin(y_end[0]))
     at_edge = (status == Status.NONFINITE) & finite & (margin <= EDGE_TOLERANCE * scales[0])

@@ -14,6 +14,7 @@ class Status(enum.IntEnum):
     NONFINITE = 5
     EVENT = 6
     INVALID_INPUT = 7
+    EVENT_NOT_LOCATED = 8
 
     @property
     def message(self) -> str:
@@ -38,12 +39,16 @@ _MESSAGES = {
         "time. Increase max_steps or loosen rtol/atol."
     ),
     Status.NONFINITE: (
-        "The solution stopped being finite (the step size collapsed); the state is the last "
-        "finite one."
+        "The solve could not go on: its step size collapsed below dtmin, or its state stopped "
+        "being finite; the state is the last finite one."
     ),
     Status.EVENT: "A user-supplied event stopped the solve.",
     Status.INVALID_INPUT: (
         "The initial state is not finite or lies off the surface's domain (rho must be > 0 "
         "and inside the surface's domain); nothing was integrated."
+    ),
+    Status.EVENT_NOT_LOCATED: (
+        "A stop condition changed sign within the last step, but the root finder did not "
+        "locate where; t_end and the state are the root finder's last estimate."
     ),
 }

@@ -30,7 +30,7 @@ from ._sweep_store import SweepResult, SweepStore
 from ._trajectory import relative_energy_change
 from ._types import STATE_NAMES, ArrayLike
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 """Bumped whenever the stored fields or their meaning change, so that old stores are refused."""
 
 

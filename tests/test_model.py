@@ -53,7 +53,15 @@ def test_drag_needs_a_1d_sequence():
 
 def test_status_values_are_fixed():
     expected = dict(
-        SUCCESS=0, LIFTOFF=1, SLIP=2, SINGULAR=3, MAX_STEPS=4, NONFINITE=5, EVENT=6, INVALID_INPUT=7
+        SUCCESS=0,
+        LIFTOFF=1,
+        SLIP=2,
+        SINGULAR=3,
+        MAX_STEPS=4,
+        NONFINITE=5,
+        EVENT=6,
+        INVALID_INPUT=7,
+        EVENT_NOT_LOCATED=8,
     )
     assert {s.name: int(s) for s in Status} == expected
     assert all(s.message for s in Status)
