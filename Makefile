@@ -3,14 +3,19 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+DOCS_STAMP := $(VENV)/.installed-docs
 
-.PHONY: demo test lint format bench clean
+.PHONY: demo test docs lint format bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
 	touch $(STAMP)
+
+$(DOCS_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e ".[dev,docs]"
+	touch $(DOCS_STAMP)
 
 demo: $(STAMP)
 	$(BIN)/spherejax reproduce --out figures
@@ -19,6 +24,10 @@ test: $(STAMP)
 	$(BIN)/ruff check spherejax tests benchmarks
 	$(BIN)/ruff format --check spherejax tests benchmarks
 	$(BIN)/python -m pytest
+
+# The documentation site: the docs, the API reference and the notebooks, executed.
+docs: $(DOCS_STAMP)
+	MPLBACKEND=Agg $(BIN)/mkdocs build --strict
 
 lint: $(STAMP)
 	$(BIN)/ruff check spherejax tests benchmarks
@@ -32,6 +41,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/sweep_throughput.py
 	$(BIN)/python benchmarks/gradients.py
 	$(BIN)/python benchmarks/event_location.py
+	$(BIN)/python benchmarks/cli_startup.py
 
 clean:
-	rm -rf $(VENV) figures .pytest_cache .ruff_cache
+	rm -rf $(VENV) figures site .pytest_cache .ruff_cache

@@ -1,18 +1,23 @@
 """spherejax: a differentiable JAX toolkit for a sphere rolling without slipping on a surface.
 
-The physics follows D. M. Marín Quiroz, Rev. Mex. Fís. E/B 5 (2019) 128–151: a small sphere rolls
-on an axisymmetric surface z = f(rho) (point contact, no spin about the normal) under gravity,
+The physics follows D. M. Marín Quiroz, "Motion of a rolling sphere on an azimuthally
+symmetric surface", Rev. Mex. Fís. E (2019) 128–151 (see docs/paper.md): a small sphere rolls on
+an axisymmetric surface z = f(rho) (point contact, no spin about the normal) under gravity,
 optionally with air drag that is a power series in speed.
 """
+
+from importlib import metadata as _metadata
 
 from . import analysis as analysis
 from . import cases as cases
 from . import fit as fit
 from . import kepler as kepler
+from . import runtime as runtime
 from ._drag import AbstractDrag as AbstractDrag
 from ._drag import PowerSeriesDrag as PowerSeriesDrag
 from ._integrate import SimulationError as SimulationError
 from ._integrate import simulate as simulate
+from ._integrate import simulate_to_end as simulate_to_end
 from ._model import RollingSphere as RollingSphere
 from ._status import Status as Status
 from ._surface import AbstractSurface as AbstractSurface
@@ -25,4 +30,4 @@ from ._sweep import sweep_grid as sweep_grid
 from ._sweep_store import SweepResult as SweepResult
 from ._trajectory import Trajectory as Trajectory
 
-__version__ = "0.1.0"
+__version__ = _metadata.version("spherejax")

@@ -1,14 +1,15 @@
 """TOML configuration files of the `spherejax` command, checked key by key.
 
-Sections: [surface] a, h, n; [sphere] k, m, g; [drag] coeffs; [initial] rho, rhodot, phi,
-phidot; [run] t1, num_points, rtol, atol; [sweep] store, chunk_size, num_points, resume and
-[sweep.axes] (name = [values] or {start, stop, num}); [fit] kind ("orbit" or "trajectory"),
-params, fit_y0, steps, method, [fit.target] semi_major_axis, eccentricity, GM, periapsis_angle
-(orbit) or data (trajectory: a CSV of t, x, y[, z], relative to the config file). Any unknown
-key, wrong type or invalid value raises ConfigError naming the file, the key and what is
-allowed.
+Sections: [surface] a, h, n; [sphere] k, m, g, mu_static, rolling_resistance; [drag] coeffs;
+[initial] rho, rhodot, phi, phidot; [run] t1, num_points, rtol, atol, max_steps; [sweep] store,
+chunk_size, num_points, resume and [sweep.axes] (name = [values] or {start, stop, num}); [fit]
+kind ("orbit" or "trajectory"), params, fit_y0, steps, method, [fit.target] semi_major_axis,
+eccentricity, GM, periapsis_angle (orbit) or data (trajectory: a CSV of t, x, y[, z], relative
+to the config file). Any unknown key, wrong type or invalid value raises ConfigError naming the
+file, the key and what is allowed.
 """
 
+import math
 import pathlib
 import sys
 
@@ -23,7 +24,7 @@ class ConfigError(ValueError):
 
 
 def _number(v):
-    return isinstance(v, int | float) and not isinstance(v, bool)
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _positive_int(v):
@@ -46,9 +47,9 @@ def _axis(v):
     return _numbers(v) and len(v) > 0
 
 
-NUMBER = (_number, "a number")
-POSITIVE = (lambda v: _number(v) and v > 0, "a number > 0")
-NONNEGATIVE = (lambda v: _number(v) and v >= 0, "a number >= 0")
+NUMBER = (_number, "a finite number")
+POSITIVE = (lambda v: _number(v) and v > 0, "a finite number > 0")
+NONNEGATIVE = (lambda v: _number(v) and v >= 0, "a finite number >= 0")
 COUNT = (_positive_int, "an integer >= 1")
 SCHEMA = {
     "surface": {"a": NUMBER, "h": NUMBER, "n": NUMBER},
@@ -56,9 +57,14 @@ SCHEMA = {
         "k": (lambda v: _number(v) and -1 < v, "a number > -1 (a sphere: 0 <= k <= 2/3)"),
         "m": POSITIVE,
         "g": NONNEGATIVE,
+        "mu_static": NONNEGATIVE,
+        "rolling_resistance": NONNEGATIVE,
     },
     "drag": {
-        "coeffs": (lambda v: _numbers(v) and all(x >= 0 for x in v), "a list of numbers >= 0")
+        "coeffs": (
+            lambda v: _numbers(v) and all(x >= 0 for x in v),
+            "a list of finite numbers >= 0",
+        )
     },
     "initial": {"rho": POSITIVE, "rhodot": NUMBER, "phi": NUMBER, "phidot": NUMBER},
     "run": {
@@ -66,6 +72,7 @@ SCHEMA = {
         "num_points": (lambda v: _positive_int(v) and v >= 2, "an integer >= 2"),
         "rtol": (lambda v: _number(v) and 0 < v < 1, "a number in (0, 1)"),
         "atol": POSITIVE,
+        "max_steps": COUNT,
     },
     "sweep": {
         "store": (lambda v: isinstance(v, str) and v != "", "a path (string)"),
@@ -150,3 +157,20 @@ def model_and_state(config: dict):
             f"{config['_path']}: initial.rho = {y0[0]} is outside the surface's domain"
         )
     return model, y0
+
+
+def load_observations(config: dict, name: str):
+    """The observations of a trajectory fit: a CSV of t, x, y[, z] relative to the config file,
+    read as numbers only. **Returns:** an array (T, 3 or 4)."""
+    import numpy as np
+
+    path = (config["_path"].parent / name).resolve()
+    try:
+        data = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+    except (OSError, ValueError) as error:
+        raise ConfigError(f"{config['_path']}: fit.data: {error}") from None
+    if data.shape[1] not in (3, 4) or not np.all(np.isfinite(data)):
+        raise ConfigError(
+            f"{config['_path']}: fit.data {name} must hold finite columns t, x, y[, z]"
+        )
+    return data

@@ -172,10 +172,14 @@ def _check_tolerances(rtol: float, atol: float, dtype) -> None:
         )
     floor = 100 * float(jnp.finfo(dtype).eps)
     if rtol < floor:
+        advice = f"use rtol >= {floor:.2g}"
+        if jnp.finfo(dtype).bits < 64:
+            advice += (
+                ", or enable float64 at start-up with jax.config.update('jax_enable_x64', True)"
+            )
         raise ValueError(
             f"rtol={rtol:g} cannot be honoured in {jnp.dtype(dtype).name} (machine epsilon "
-            f"{jnp.finfo(dtype).eps:.2g}); use rtol >= {floor:.2g}, or enable float64 at start-up "
-            "with jax.config.update('jax_enable_x64', True)."
+            f"{jnp.finfo(dtype).eps:.2g}); {advice}."
         )
 
 
@@ -259,9 +263,10 @@ def simulate(
         )
     events = tuple(events)
     adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
+    # Tolerances are traced, so that solves at other tolerances share one compiled function.
     out = _solve_batch(
-        model, {}, batch, initial, initial_index, ts, t0, t1, rtol, atol, int(max_steps), events,
-        adjoint,
+        model, {}, batch, initial, initial_index, ts, t0, t1, jnp.asarray(rtol, float),
+        jnp.asarray(atol, float), int(max_steps), events, adjoint,
     )  # fmt: skip
     if y0.ndim == 1:
         out = tuple(x[0] for x in out)
@@ -273,3 +278,27 @@ def simulate(
         if int(traj.status) != Status.SUCCESS:
             raise SimulationError(traj.message)
     return traj
+
+
+def simulate_to_end(
+    model: RollingSphere, y0: ArrayLike, t1: ArrayLike, *, num_points: int = 1001, **options
+) -> Trajectory:
+    """Like `simulate` for one initial state, with `num_points` samples evenly spaced up to the
+    time the solve reached (a second, identical solve samples them when it stops early), so a
+    figure of a sphere that falls in at 13.5 s of 800 has all its samples where it moved.
+
+    **Arguments:** as `simulate` (`t0`, `rtol`, `atol`, `max_steps`, `events`, `throw`,
+    `adjoint`), except `ts`.
+
+    **Returns:** a `Trajectory` whose last sample is at `t_end`.
+    """
+    if "ts" in options:
+        raise ValueError("simulate_to_end chooses its own sample times; use simulate for ts.")
+    if np.ndim(y0) != 1:
+        raise ValueError("simulate_to_end takes one initial state of shape (4,).")
+    traj = simulate(model, y0, t1, num_points=num_points, **options)
+    t0 = options.get("t0", 0.0)
+    if float(traj.t_end) >= float(t1) or float(traj.t_end) <= float(t0):
+        return traj
+    ts = jnp.linspace(t0, traj.t_end, int(num_points))
+    return simulate(model, y0, t1, ts=ts, **options)

@@ -181,6 +181,9 @@ class RollingSphere(eqx.Module):
         NaN off the surface's domain, so that an adaptive solver rejects any step that leaves it.
         """
         del t, args
+        return _vector_field(self, y)
+
+    def _vector_field(self, y: State) -> State:
         q, qdot = y[0::2], y[1::2]
         qddot = self.accelerations(q, qdot)
         field = jnp.stack([qdot[0], qddot[0], qdot[1], qddot[1]])
@@ -276,7 +279,7 @@ class RollingSphere(eqx.Module):
 
         L is the starting radius and w the largest of the angular rate, the radial rate and the
         gravitational frequency sqrt(g |f'| / ((1 + k) L)), so tolerances act on a dimensionless
-        state (DESIGN: orbit 3 at 1e12 m is solved as accurately as orbit 5 at 100 m).
+        state (orbit 3 at 1e12 m is solved as accurately as orbit 5 at 100 m).
         """
         rho, rhodot, phidot = y[0], y[1], y[3]
         length = jnp.where(jnp.abs(rho) > 0, jnp.abs(rho), 1.0)
@@ -288,3 +291,8 @@ class RollingSphere(eqx.Module):
         rate = jnp.where(jnp.isfinite(rate) & (rate > 0), rate, 1.0)
         scales = jnp.stack([length, length * rate, jnp.ones_like(rate), rate])
         return jax.lax.stop_gradient(jnp.where(jnp.isfinite(scales), scales, 1.0))
+
+
+# Traced once per model structure and reused at every call site of a solve (each Runge–Kutta
+# stage, the step guard, the event): tracing, not XLA, dominates a first solve's compile time.
+_vector_field = eqx.filter_jit(RollingSphere._vector_field)

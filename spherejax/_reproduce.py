@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 from . import cases, plot
-from ._integrate import simulate
+from ._integrate import simulate_to_end
 from ._trajectory import Trajectory, relative_energy_change
 
 # Verdicts of docs/paper-audit.md, where the equations and the paper's text or figures differ.
@@ -59,8 +59,11 @@ def _runs():
         yield cases.elliptic_orbit(orbit), ("orbit_xy",)
 
 
-def reproduce(out: str, t_scale: float = 1.0, num_points: int = 4001, echo=print) -> list[dict]:
+def reproduce(out: str, t_scale: float = 1.0, num_points: int = 20001, echo=print) -> list[dict]:
     """Run every preset for t_scale times its paper duration; write PNGs and summary.md to out.
+
+    Samples are spread evenly up to where each solve stopped (`simulate_to_end`); 20001 of them
+    resolve case 1's periapsis passages (its phidot peaks) to 1e-3.
 
     **Returns:** one dict per run (the summary row plus figure names and timings).
     """
@@ -70,7 +73,7 @@ def reproduce(out: str, t_scale: float = 1.0, num_points: int = 4001, echo=print
     extra = {"special case 1": ("coordinates",), "special case 1a": ("effective_potential",)}
     for case, kinds in _runs():
         start = time.perf_counter()
-        traj = simulate(case.model, case.y0, case.t1 * t_scale, num_points=num_points)
+        traj = simulate_to_end(case.model, case.y0, case.t1 * t_scale, num_points=num_points)
         traj.ys.block_until_ready()
         row = {"name": case.name, "t1": case.t1 * t_scale, **trajectory_summary(traj)}
         row["solve_s"] = time.perf_counter() - start
@@ -82,8 +85,8 @@ def reproduce(out: str, t_scale: float = 1.0, num_points: int = 4001, echo=print
             if kind == "effective_potential":
                 fig = plot.effective_potential(case.model, case.y0)
             else:
-                fig = getattr(plot, kind)(traj, f"{case.name}, t = {float(traj.t_end):.5g} s")
-            fig.savefig(path, dpi=100, bbox_inches="tight")
+                fig = getattr(plot, kind)(traj, case.name)
+            fig.savefig(path, dpi=120, bbox_inches="tight")
             row["figures"][path.name] = time.perf_counter() - tic
         row["verdict"] = VERDICTS.get(case.name, _drag_verdict(traj))
         rows.append(row)

@@ -52,3 +52,10 @@ _MESSAGES = {
         "locate where; t_end and the state are the root finder's last estimate."
     ),
 }
+
+STATUS_ATTRS = {
+    "long_name": "sj.Status code of the solve",
+    "flag_values": [int(status) for status in Status],
+    "flag_meanings": " ".join(status.name for status in Status),
+}
+"""CF-style attributes that name the status codes, for stored or exported statuses."""

@@ -15,8 +15,14 @@ import jax.numpy as jnp
 from ._types import Array, ArrayLike, Bool, Float, Scalar
 
 
-def _as_float_array(value: ArrayLike) -> Array:
-    return jnp.asarray(value, dtype=float)
+def _as_float_array(value: ArrayLike, name: str = "a parameter", owner: str = "a surface") -> Array:
+    """`value` as a float array, or a ValueError naming the parameter and its owner."""
+    try:
+        return jnp.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{owner}: {name}={value!r} must be a number or an array of numbers."
+        ) from None
 
 
 @jax.custom_jvp
@@ -142,9 +148,9 @@ class PowerSurface(AbstractSurface):
     n: Float[Array, "*batch"]
 
     def __init__(self, a: ArrayLike = 1.0, h: ArrayLike = 0.0, n: ArrayLike = 1.0):
-        self.a = _as_float_array(a)
-        self.h = _as_float_array(h)
-        self.n = _as_float_array(n)
+        self.a = _as_float_array(a, "a", "PowerSurface")
+        self.h = _as_float_array(h, "h", "PowerSurface")
+        self.n = _as_float_array(n, "n", "PowerSurface")
 
     def height(self, rho: Scalar) -> Scalar:
         return self.a * guarded_power(rho - self.h, self.n)
@@ -175,13 +181,16 @@ class PowerSumSurface(AbstractSurface):
     h: Float[Array, ""]
 
     def __init__(self, a: ArrayLike, n: ArrayLike, h: ArrayLike = 0.0):
-        a, n = _as_float_array(a), _as_float_array(n)
+        a, n = (
+            _as_float_array(a, "a", "PowerSumSurface"),
+            _as_float_array(n, "n", "PowerSumSurface"),
+        )
         if a.ndim != 1 or a.shape != n.shape or a.size == 0:
             raise ValueError(
                 f"PowerSumSurface needs two equal-length 1-D sequences a and n, got shapes "
                 f"{a.shape} and {n.shape}."
             )
-        self.a, self.n, self.h = a, n, _as_float_array(h)
+        self.a, self.n, self.h = a, n, _as_float_array(h, "h", "PowerSumSurface")
 
     def height(self, rho: Scalar) -> Scalar:
         return jnp.sum(self.a * guarded_power(rho - self.h, self.n))
@@ -216,8 +225,21 @@ class FunctionSurface(AbstractSurface):
         if not callable(fn):
             raise ValueError("FunctionSurface needs a callable fn(rho, params) -> z.")
         self.fn = fn
-        self.params = jax.tree.map(_as_float_array, params)
+        self.params = jax.tree.map(
+            lambda v: _as_float_array(v, "params", "FunctionSurface"), params
+        )
         self.domain = domain
+        try:
+            shape = jax.eval_shape(fn, jnp.asarray(1.0), self.params).shape
+        except Exception as error:  # the user's function, called as the surface will call it
+            raise ValueError(
+                "FunctionSurface: fn must take (rho, params) and return the height z; calling "
+                f"fn(rho, params) raised {type(error).__name__}: {error}"
+            ) from None
+        if shape != ():
+            raise ValueError(
+                f"FunctionSurface: fn(rho, params) must return a scalar height, got shape {shape}."
+            )
 
     def height(self, rho: Scalar) -> Scalar:
         return self.fn(rho, self.params)

@@ -30,7 +30,7 @@ from ._sweep_store import SweepResult, SweepStore
 from ._trajectory import relative_energy_change
 from ._types import STATE_NAMES, ArrayLike
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 """Bumped whenever the stored fields or their meaning change, so that old stores are refused."""
 
 
@@ -206,10 +206,10 @@ def sweep(
     padded = math.ceil(chunk / devices.size) * devices.size
     solve_args = (
         jnp.asarray(ts),
-        float(t0),
-        float(t1),
-        rtol,
-        atol,
+        jnp.asarray(t0, float),
+        jnp.asarray(t1, float),
+        jnp.asarray(rtol, float),
+        jnp.asarray(atol, float),
         int(max_steps),
         bool(trajectories),
     )

@@ -5,6 +5,10 @@ the inputs `y0` (trajectory, state), `t` (time) and the group `params` (one arra
 path); the summaries `status`, `t_end`, `final`, `rho_min`, `rho_max`, `z_min`,
 `energy_drift`, `num_steps`; `ys` (trajectory, time, state) when trajectories were kept; and
 `done` (one flag per chunk). The group's attribute `spherejax_sweep` is the manifest of inputs.
+For xarray, each swept input is also a root array along `trajectory`, named `rho0`, `rhodot0`,
+`phi0`, `phidot0` for a state component that varies and by its path for a scalar parameter; the
+summaries name them as coordinates (the CF `coordinates` attribute), and every array carries
+its `units`.
 """
 
 import dataclasses
@@ -15,9 +19,22 @@ from pathlib import Path
 import numpy as np
 import zarr
 
-from ._status import Status
+from ._status import STATUS_ATTRS, Status
+from ._types import STATE_NAMES
 
 MANIFEST_KEY = "spherejax_sweep"
+STATE_UNITS = ("m", "m/s", "rad", "rad/s")
+UNITS = {
+    "t": "s",
+    "t_end": "s",
+    "final": ", ".join(STATE_UNITS) + " (rho, rhodot, phi, phidot)",
+    "y0": ", ".join(STATE_UNITS) + " (rho, rhodot, phi, phidot)",
+    "rho_min": "m",
+    "rho_max": "m",
+    "z_min": "m",
+    "energy_drift": "1 (relative to T0 + |V0|)",
+    "num_steps": "1",
+}
 SUMMARIES = {
     "status": ("int8", ()),
     "t_end": ("float64", ()),
@@ -61,6 +78,18 @@ class SweepResult:
         codes, counts = np.unique(self.status, return_counts=True)
         return {Status(int(c)).name: int(n) for c, n in zip(codes, counts, strict=True)}
 
+    def outcomes(self, model) -> np.ndarray:
+        """What happened to each row physically (`sweep_outcomes`): "bound", "escapes",
+        "falls in", "lifts off", ... (an array of strings)."""
+        from ._sweep_outcome import sweep_outcomes
+
+        return sweep_outcomes(model, self)
+
+    def outcome_counts(self, model) -> dict[str, int]:
+        """How many rows had each outcome (see `outcomes`)."""
+        labels, counts = np.unique(self.outcomes(model), return_counts=True)
+        return {str(label): int(n) for label, n in zip(labels, counts, strict=True)}
+
     @classmethod
     def load(cls, store: str | os.PathLike) -> "SweepResult":
         """Read a finished sweep back from its store (a ValueError if it is unfinished)."""
@@ -76,6 +105,35 @@ class SweepResult:
         ys = group["ys"][:] if "ys" in group else None
         t = group["t"][:] if ys is not None else None
         return cls(y0=group["y0"][:], params=params, t=t, ys=ys, **fields)
+
+
+def swept_axes(y0s: np.ndarray, params: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The inputs that vary over the rows, by coordinate name: `rho0`, ... for state components,
+    the path for scalar parameters (vector parameters such as drag.coeffs stay in `params`)."""
+    axes = {
+        f"{name}0": y0s[:, i]
+        for i, name in enumerate(STATE_NAMES)
+        if y0s.shape[0] > 1 and np.ptp(y0s[:, i]) > 0
+    }
+    return axes | {path: values for path, values in params.items() if values.ndim == 1}
+
+
+PARAMETER_UNITS = {"surface.a": "m^(1-n)", "surface.h": "m", "surface.n": "1", "k": "1"}
+PARAMETER_UNITS |= {"g": "m/s^2", "m": "kg", "mu_static": "1", "rolling_resistance": "1"}
+
+
+def _axis_units(name: str) -> str:
+    if name.endswith("0") and name[:-1] in STATE_NAMES:
+        return STATE_UNITS[STATE_NAMES.index(name[:-1])]
+    return PARAMETER_UNITS.get(name, "")
+
+
+class StoreMismatchError(ValueError):
+    """A store that holds a sweep with other inputs; `differ` names the inputs that differ."""
+
+    def __init__(self, message: str, differ: str):
+        super().__init__(message)
+        self.differ = differ
 
 
 class SweepStore:
@@ -107,10 +165,11 @@ class SweepStore:
             stored = dict(store.group.attrs[MANIFEST_KEY])
             if resume:
                 if stored.get("inputs_sha256") != manifest["inputs_sha256"]:
-                    differ = sorted(k for k in manifest if stored.get(k) != manifest[k])
-                    raise ValueError(
-                        f"the store {path} holds a different sweep (differing: "
-                        f"{', '.join(differ)}); use another store, or resume=False to overwrite."
+                    differ = ", ".join(sorted(k for k in manifest if stored.get(k) != manifest[k]))
+                    raise StoreMismatchError(
+                        f"the store {path} holds a different sweep (differing: {differ}); use "
+                        "another store, or resume=False to overwrite.",
+                        differ,
                     )
                 return store
         # Build in a sibling directory and rename, so a kill never leaves a half-made store.
@@ -128,20 +187,26 @@ class SweepStore:
         size, chunk = len(y0s), min(manifest["chunk_size"], len(y0s))
         rows = ("trajectory",)
 
-        def create(g, name, data=None, shape=None, dtype="float64", dims=rows, fill=np.nan):
+        def create(
+            g, name, data=None, shape=None, dtype="float64", dims=rows, fill=np.nan, **attrs
+        ):
             shape = data.shape if data is not None else shape
             chunks = (chunk, *shape[1:]) if dims[0] == "trajectory" else shape
             if name == "done":
                 chunks = (1,)
             array = g.create_array(
                 name, shape=shape, chunks=chunks, dtype=dtype, fill_value=fill,
-                dimension_names=dims,
+                dimension_names=dims, attributes={"units": UNITS.get(name, "1")} | attrs,
             )  # fmt: skip
             if data is not None:
                 array[...] = data
 
+        axes = swept_axes(y0s, params)
+        coordinates = {"coordinates": " ".join(axes)} if axes else {}
         create(group, "y0", y0s, dims=(*rows, "state"))
         create(group, "t", ts, dims=("time",))
+        for name, values in axes.items():
+            create(group, name, values, units=_axis_units(name))
         sub = group.create_group("params")
         for path, values in params.items():
             extra = tuple(f"{path}_{i}" for i in range(values.ndim - 1))
@@ -149,10 +214,11 @@ class SweepStore:
         for name, (dtype, dims) in SUMMARIES.items():
             fill = -1 if dtype != "float64" else np.nan
             shape = (size, *(4 for _ in dims))
-            create(group, name, shape=shape, dtype=dtype, dims=(*rows, *dims), fill=fill)
+            attrs = coordinates | (STATUS_ATTRS if name == "status" else {})
+            create(group, name, shape=shape, dtype=dtype, dims=(*rows, *dims), fill=fill, **attrs)
         if manifest["trajectories"]:
             dims = (*rows, "time", "state")
-            create(group, "ys", shape=(size, len(ts), 4), dims=dims)
+            create(group, "ys", shape=(size, len(ts), 4), dims=dims, **coordinates)
         num_chunks = -(-size // manifest["chunk_size"])
         create(group, "done", shape=(num_chunks,), dtype="bool", dims=("chunk",), fill=False)
 

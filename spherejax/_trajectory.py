@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._model import RollingSphere
-from ._status import Status
+from ._status import STATUS_ATTRS, Status
 from ._types import Array, Float, Int
 
 
@@ -23,6 +23,27 @@ def relative_energy_change(model: RollingSphere, y0: Array, states: Array) -> Ar
     scale = jnp.abs(model.kinetic_energy(y0)) + jnp.abs(model.potential_energy(y0))
     scale = jnp.where(scale > 0, scale, 1.0)
     return jnp.nanmax(jnp.abs(_per_state(model.energy, states) - model.energy(y0))) / scale
+
+
+OBSERVABLES = {
+    "rho": ("m", "radial coordinate of the contact point"),
+    "rhodot": ("m/s", "radial velocity"),
+    "phi": ("rad", "azimuth"),
+    "phidot": ("rad/s", "angular velocity about the vertical axis"),
+    "x": ("m", "x = rho cos(phi)"),
+    "y": ("m", "y = rho sin(phi)"),
+    "z": ("m", "height on the surface"),
+    "speed": ("m/s", "speed |v|"),
+    "kinetic_energy": ("J", "kinetic energy T, eq. (9)"),
+    "potential_energy": ("J", "potential energy V = m g z, eq. (5)"),
+    "energy": ("J", "total energy E = T + V"),
+    "angular_momentum": ("kg m^2/s", "L_z = m rho^2 phidot, eq. (19)"),
+    "normal_force": ("N", "physical normal force m (a.n + g n_z); < 0 would leave the surface"),
+    "normal_force_paper": ("N", "the paper's Lagrange multiplier, eq. (61)"),
+    "friction_force": ("N", "static friction that rolling requires, k m |a_t|"),
+}
+"""Every sampled quantity of a Trajectory: name -> (units, description). Units are SI for the
+paper's cases; any consistent set of units works."""
 
 
 class Trajectory(eqx.Module):
@@ -111,6 +132,36 @@ class Trajectory(eqx.Module):
     @property
     def batched(self) -> bool:
         return self.ys.ndim == 3
+
+    def observables(self) -> dict[str, np.ndarray]:
+        """`t` and every quantity of `OBSERVABLES` as NumPy arrays ((T,) or (N, T))."""
+        return {"t": np.asarray(self.t)} | {
+            name: np.asarray(getattr(self, name)) for name in OBSERVABLES
+        }
+
+    def to_xarray(self):
+        """The samples as an `xarray.Dataset` (dimension `t`, and `trajectory` for a batch), with
+        units and descriptions as attributes, the status per solve, and the model's parameters
+        (by path) and the status message as attributes. `.to_dataframe()` gives pandas."""
+        import xarray as xr
+
+        from ._params import get_parameter, parameter_paths
+
+        dims = ("trajectory", "t") if self.batched else ("t",)
+        data = self.observables()
+        variables = {
+            name: (dims, data[name], {"units": units, "long_name": text})
+            for name, (units, text) in OBSERVABLES.items()
+        }
+        per_solve = dims[:-1]
+        variables["status"] = (per_solve, np.asarray(self.status, dtype=np.int32), STATUS_ATTRS)
+        variables["t_end"] = (per_solve, np.asarray(self.t_end), {"units": "s"})
+        variables["num_steps"] = (per_solve, np.asarray(self.num_steps, dtype=np.int32), {})
+        attrs = {"model": type(self.model).__name__, "message": self.message}
+        for path in parameter_paths(self.model):
+            attrs[path] = np.asarray(get_parameter(self.model, path), dtype=float)
+        coords = {"t": ("t", data["t"], {"units": "s", "long_name": "time"})}
+        return xr.Dataset(variables, coords=coords, attrs=attrs)
 
     @property
     def message(self) -> str:

@@ -67,6 +67,14 @@ def _hermite_minimum(p0, p1, m0, m1):
     return jnp.minimum(jnp.min(cubic, axis=0), jnp.minimum(p0, p1))
 
 
+@eqx.filter_jit
+def _stop_values(model, scales, stops, t, u):
+    """The stop conditions at (t, u * scales); traced once per solve and reused by every node
+    of the step guard and by the event."""
+    y = u * scales
+    return jnp.stack([stop.condition(t, y, model) for stop in stops])
+
+
 class StopWatch(eqx.Module):
     """The stop conditions of one solve, on the dimensionless state u = y / scales.
 
@@ -94,8 +102,7 @@ class StopWatch(eqx.Module):
 
     def values(self, t: Scalar, u: State) -> Float[Array, " stops"]:
         """Every stop condition at (t, y = u * scales), as given (not oriented)."""
-        y = u * self.scales
-        return jnp.stack([stop.condition(t, y, self.model) for stop in self.stops])
+        return _stop_values(self.model, self.scales, self.stops, t, u)
 
     def oriented(self, t: Scalar, u: State) -> Float[Array, " stops"]:
         """The watched conditions oriented to be positive at t0; +inf for the others."""

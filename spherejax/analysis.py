@@ -26,7 +26,7 @@ import numpy as np
 import optimistix as optx
 
 from ._integrate import simulate
-from ._model import RollingSphere
+from ._model import RollingSphere, concrete_values
 from ._status import Status
 from ._types import Array, ArrayLike, Scalar, State
 
@@ -175,11 +175,16 @@ def turning_points(model: RollingSphere, y0: ArrayLike) -> tuple[Array, Array]:
     return rho_min, jnp.where(found, rho_max, jnp.inf)
 
 
-def classify(model: RollingSphere, y0: ArrayLike) -> Array:
-    """`Motion` code of the frictionless orbit through y0 (FALLS before ESCAPES), no integration."""
+def classify(model: RollingSphere, y0: ArrayLike) -> Motion | Array:
+    """The `Motion` of the frictionless orbit through y0 (FALLS before ESCAPES), no integration.
+
+    **Returns:** a `Motion` member for one concrete state; an array of codes under jit or vmap.
+    """
     rho_min, rho_max = turning_points(model, y0)
     code = jnp.where(jnp.isinf(rho_max), Motion.ESCAPES, Motion.BOUND)
-    return jnp.where(jnp.isnan(rho_min), Motion.FALLS, code)
+    code = jnp.where(jnp.isnan(rho_min), Motion.FALLS, code)
+    concrete = concrete_values(code)
+    return Motion(int(concrete)) if concrete is not None and concrete.ndim == 0 else code
 
 
 def _quadrature(model: RollingSphere, y0: Array, weight, rho_min, rho_max) -> Array:

@@ -1,6 +1,6 @@
 """The paper's special cases (Sections 2.2 and 4.2) and elliptic orbits (Section 3.1).
 
-Values follow `paper/PARAMETERS.md`, our reading of the paper's garbled numbers:
+Values follow `docs/paper.md`, our reading of the paper's hard-to-read numbers:
 - case 2 uses y0 = (0.5, 0.5, 0, 1); case 4 uses phidot0 = 0.5 (unreadable in print);
 - case 5 keeps the printed values, although its energy is then positive (the sphere escapes);
 - "1a" is case 1 with rhodot0 = 0 (the paper gives it with drag c1 = c2 = 0.01);

@@ -1,40 +1,85 @@
-"""The `spherejax` command. It owns its process: it enables float64 and one XLA device per core.
+"""The `spherejax` command. It owns its process: float64, one XLA device per core, and JAX's
+persistent compilation cache (`spherejax.runtime.start`).
 
     spherejax reproduce --out DIR             every case and orbit of the paper, audited
     spherejax simulate (CONFIG.toml | --case C) [--friction] [--t1 T] [--plot F] [--animate F]
-                       [--json] [--out F.csv|F.npz]
-    spherejax sweep CONFIG.toml               a resumable sweep into a zarr store
-    spherejax fit CONFIG.toml [--plot F]      fitted parameters as JSON (exit 1: not converged)
+                       [--json] [--out F.csv|F.npz|F.nc]
+    spherejax sweep CONFIG.toml [--plot F]    a resumable sweep into a zarr store
+    spherejax fit CONFIG.toml [--plot F]      fitted parameters as JSON
 
-A configuration error exits with code 2 and one line naming the file, the key and what is
-allowed (see `spherejax._config` for the sections).
+Exit codes: 0 for a result (also a physical stop such as LIFTOFF); 1 for a numerical failure
+(MAX_STEPS, NONFINITE) or a fit that did not converge; 2 for bad input, with one line naming
+the file or option, the key and what is allowed (see `spherejax._config` for the sections).
 """
 
 import argparse
+import contextlib
 import json
-import os
+import math
 import pathlib
 import sys
 import time
+import warnings
 
-EPILOG = """configuration files (TOML): [surface] a, h, n; [sphere] k, m, g; [drag] coeffs;
-[initial] rho, rhodot, phi, phidot; [run] t1, num_points, rtol, atol;
+from ._config import ConfigError
+from ._outputs import check_output, write_figure, write_samples
+
+EPILOG = """configuration files (TOML): [surface] a, h, n; [sphere] k, m, g, mu_static,
+rolling_resistance; [drag] coeffs; [initial] rho, rhodot, phi, phidot;
+[run] t1, num_points, rtol, atol, max_steps;
 [sweep] store, chunk_size, num_points, resume, [sweep.axes] name = [values] | {start, stop, num}
 (names: rho, rhodot, phi, phidot or parameter paths such as "surface.a");
 [fit] kind = "orbit" | "trajectory", params, fit_y0, steps, method, data (CSV of t,x,y[,z]),
-[fit.target] semi_major_axis, eccentricity, GM, periapsis_angle. Examples: examples/*.toml."""
+[fit.target] semi_major_axis, eccentricity, GM, periapsis_angle. Examples: examples/*.toml.
+Exit codes: 0 a result, 1 a numerical failure or an unconverged fit, 2 bad input."""
+
+PACKAGE = pathlib.Path(__file__).resolve().parent
+FAILURES = ("MAX_STEPS", "NONFINITE", "EVENT_NOT_LOCATED")
+"""Statuses that mean the solver gave up: the command exits 1 and reports no statistics."""
 
 
-def use_every_core() -> None:
-    """Make each CPU core an XLA host device (so sweeps shard over them), unless set already.
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
 
-    XLA reads the flag when JAX first creates its CPU backend, so this must run before any
-    computation; it does nothing once the backend exists.
-    """
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_force_host_platform_device_count" not in flags:
-        count = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
+
+def _samples(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 2, got {text!r}")
+    return value
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with the one-line errors (exit 2) that the README promises."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+@contextlib.contextmanager
+def _user_values(source: str):
+    """Report a ValueError raised by spherejax's own checks of the user's values as a
+    ConfigError; any other error (one from inside JAX, say) keeps its traceback."""
+    try:
+        yield
+    except ConfigError:
+        raise
+    except ValueError as error:
+        frame = error.__traceback__
+        while frame.tb_next is not None:
+            frame = frame.tb_next
+        if not pathlib.Path(frame.tb_frame.f_code.co_filename).resolve().is_relative_to(PACKAGE):
+            raise
+        raise ConfigError(f"{source}: {str(error).splitlines()[0]}") from None
 
 
 def _reproduce(args) -> int:
@@ -52,86 +97,115 @@ def _case_or_config(args):
     from . import _config, cases
 
     if (args.config is None) == (args.case is None):
-        raise _config.ConfigError("simulate needs either CONFIG.toml or --case C (not both)")
+        raise ConfigError("simulate needs either CONFIG.toml or --case C (not both)")
     if args.case is not None:
         try:
             case = cases.special_case(args.case, friction=args.friction)
         except ValueError as error:
-            raise _config.ConfigError(f"--case {args.case}: {error}") from None
+            raise ConfigError(f"--case {args.case}: {error}") from None
         return case.name, case.model, case.y0, {"t1": case.t1}
     config = _config.load(args.config)
     model, y0 = _config.model_and_state(config)
     run = dict(config.get("run", {}))
     if "t1" not in run:
-        raise _config.ConfigError(f"{args.config}: missing run.t1")
+        raise ConfigError(f"{args.config}: missing run.t1")
     return str(args.config), model, y0, run
 
 
 def _simulate(args) -> int:
-    import numpy as np
-
     from . import plot
-    from ._integrate import simulate
+    from ._integrate import simulate_to_end
     from ._reproduce import trajectory_summary
 
+    outputs = {"--out": args.out, "--plot": args.plot, "--animate": args.animate}
+    paths = {flag: check_output(flag, path) for flag, path in outputs.items() if path}
     name, model, y0, run = _case_or_config(args)
     t1 = run.pop("t1") if args.t1 is None else args.t1
     run.pop("t1", None)
-    run.setdefault("num_points", args.num_points)
+    if args.num_points is not None:
+        run["num_points"] = args.num_points
+    run.setdefault("num_points", 4001)
     start = time.perf_counter()
-    traj = simulate(model, y0, t1, **run)
+    with _user_values(name):
+        traj = simulate_to_end(model, y0, t1, **run)
     traj.ys.block_until_ready()
-    summary = {"run": name, **trajectory_summary(traj), "wall_time_s": time.perf_counter() - start}
-    if args.plot:
-        plot.orbit_xy(traj, f"{name}, t = {float(traj.t_end):.5g} s").savefig(
-            args.plot, dpi=110, bbox_inches="tight"
-        )
-    if args.animate:
-        plot.animate(traj, args.animate)
-    if args.out:
-        columns = np.column_stack([np.asarray(traj.t), np.asarray(traj.ys)])
-        if args.out.endswith(".npz"):
-            np.savez(args.out, t=columns[:, 0], ys=columns[:, 1:], status=int(traj.status))
-        else:
-            np.savetxt(args.out, columns, delimiter=",", header="t,rho,rhodot,phi,phidot")
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        print(f"{name}: {summary['status']}")
+    seconds = time.perf_counter() - start
+    status = traj.message.split(" ")[0]
+    if status in FAILURES:
+        advice = " (In a config file: [run] max_steps.)" * (status == "MAX_STEPS")
+        print(f"spherejax: {name}: {traj.message}{advice}", file=sys.stderr)
+        report = {"run": name, "status": traj.message, "t_end": float(traj.t_end)}
+        report |= {"num_steps": int(traj.num_steps), "wall_time_s": seconds}
+        if args.json:
+            print(json.dumps(report))
+        return 1
+    summary = {"run": name, **trajectory_summary(traj), "wall_time_s": seconds}
+    if "--plot" in paths:
+        write_figure(plot.orbit_xy(traj, name), paths["--plot"])
+    if "--animate" in paths:
+        plot.animate(traj, paths["--animate"])
+    if "--out" in paths:
+        write_samples(traj, paths["--out"])
+    print(json.dumps(summary) if args.json else f"{name}: {summary['status']}")
     return 0
 
 
-def _sweep(args) -> int:
+def _sweep_axes(config, model) -> dict:
     import numpy as np
 
-    from . import _config
     from ._params import parameter_paths
-    from ._sweep import sweep, sweep_grid
     from ._types import STATE_NAMES
 
-    config = _config.load(args.config)
-    model, y0 = _config.model_and_state(config)
-    settings = dict(config.get("sweep", {}))
-    if "axes" not in settings or "t1" not in config.get("run", {}):
-        raise _config.ConfigError(f"{args.config}: a sweep needs sweep.axes and run.t1")
     axes = {}
-    for name, spec in settings.pop("axes").items():
+    for name, spec in config["sweep"]["axes"].items():
         if name not in STATE_NAMES and name not in parameter_paths(model):
             allowed = ", ".join(STATE_NAMES + parameter_paths(model))
-            raise _config.ConfigError(
-                f"{args.config}: unknown sweep axis {name}; allowed: {allowed}"
-            )
-        axes[name] = np.linspace(**spec) if isinstance(spec, dict) else spec
+            raise ConfigError(f"{config['_path']}: unknown sweep axis {name}; allowed: {allowed}")
+        axes[name] = np.linspace(**spec) if isinstance(spec, dict) else np.asarray(spec, float)
+    return axes
+
+
+def _sweep(args) -> int:
+    from . import _config, plot
+    from ._sweep import sweep, sweep_grid
+    from ._sweep_store import StoreMismatchError
+
+    plot_path = check_output("--plot", args.plot) if args.plot else None
+    config = _config.load(args.config)
+    model, y0 = _config.model_and_state(config)
+    settings = {k: v for k, v in config.get("sweep", {}).items() if k != "axes"}
+    if "axes" not in config.get("sweep", {}) or "t1" not in config.get("run", {}):
+        raise ConfigError(f"{args.config}: a sweep needs sweep.axes and run.t1")
+    axes = _sweep_axes(config, model)
     y0s, params = sweep_grid(y0, axes)
-    run = config["run"]
+    run = {k: v for k, v in config["run"].items() if k != "num_points"}
     store = settings.pop("store", None)
     if store is not None:
         store = str((args.config.parent / store).resolve())
-    result = sweep(
-        model, y0s, run["t1"], params=params, store=store, progress=not args.no_progress,
-        rtol=run.get("rtol", 1e-10), atol=run.get("atol", 1e-12), **settings,
-    )  # fmt: skip
-    print(json.dumps({"store": store, "rows": len(result), "statuses": result.counts()}))
+    with _user_values(str(args.config)):
+        try:
+            result = sweep(
+                model, y0s, run.pop("t1"), params=params, store=store,
+                progress=not args.no_progress, **run, **settings,
+            )  # fmt: skip
+        except StoreMismatchError as error:
+            raise ConfigError(
+                f"{args.config}: the store {store} holds another sweep (differing: "
+                f"{error.differ}); set resume = false in [sweep] to overwrite it, or give "
+                "[sweep] store a new path"
+            ) from None
+    outcomes = result.outcome_counts(model)
+    report = {"store": store, "rows": len(result), "outcomes": outcomes}
+    report["statuses"] = result.counts()
+    if plot_path is not None:
+        if len(axes) != 2:
+            raise ConfigError(
+                f"{args.config}: --plot draws a map of two sweep axes, not {len(axes)}"
+            )
+        (xname, x), (yname, y) = axes.items()
+        figure = plot.sweep_map(x, y, result, str(args.config.name), xlabel=xname, ylabel=yname)
+        write_figure(figure, plot_path)
+    print(json.dumps(report))
     return 0
 
 
@@ -140,34 +214,30 @@ def _fit(args) -> int:
 
     from . import _config, fit, kepler, plot
 
+    plot_path = check_output("--plot", args.plot) if args.plot else None
     config = _config.load(args.config)
     model, y0 = _config.model_and_state(config)
     settings = dict(config.get("fit", {}))
     kind = settings.pop("kind", "orbit")
     options = {k: settings[k] for k in ("params", "fit_y0", "steps", "method") if k in settings}
-    t_obs = xy_obs = None
-    if kind == "orbit":
-        if "target" not in settings:
-            raise _config.ConfigError(f"{args.config}: an orbit fit needs [fit.target]")
-        try:
+    t_obs = xy_obs = target = None
+    with _user_values(str(args.config)):
+        if kind == "orbit":
+            if "target" not in settings:
+                raise ConfigError(f"{args.config}: an orbit fit needs [fit.target]")
             target = kepler.KeplerOrbit(**settings["target"])
-        except ValueError as error:
-            raise _config.ConfigError(f"{args.config}: fit.target: {error}") from None
-        result = fit.fit_to_orbit(model, y0, target, progress=not args.no_progress, **options)
-    else:
-        if "data" not in settings:
-            raise _config.ConfigError(f"{args.config}: a trajectory fit needs fit.data")
-        data_path = args.config.parent / settings["data"]
-        try:
-            data = np.loadtxt(data_path, delimiter=",", comments="#", ndmin=2)
-        except (OSError, ValueError) as error:
-            raise _config.ConfigError(f"{args.config}: fit.data: {error}") from None
-        t_obs, xy_obs = data[:, 0], data[:, 1:]
-        result = fit.fit_trajectory(
-            model, y0, t_obs, xy_obs, progress=not args.no_progress, **options
-        )
-    if args.plot:
-        plot.fit_diagnostics(result, t_obs, xy_obs).savefig(args.plot, dpi=110)
+            result = fit.fit_to_orbit(model, y0, target, progress=not args.no_progress, **options)
+        else:
+            if "data" not in settings:
+                raise ConfigError(f"{args.config}: a trajectory fit needs fit.data")
+            data = _config.load_observations(config, settings["data"])
+            t_obs, xy_obs = data[:, 0], data[:, 1:]
+            result = fit.fit_trajectory(
+                model, y0, t_obs, xy_obs, progress=not args.no_progress, **options
+            )
+    if plot_path is not None:
+        figure = plot.fit_diagnostics(result, t_obs, xy_obs, args.config.name, target=target)
+        write_figure(figure, plot_path)
     report = {
         "converged": result.converged,
         "message": result.message,
@@ -182,54 +252,61 @@ def _fit(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    from . import __version__
+
+    parser = _Parser(
         prog="spherejax",
         description="Simulate, sweep and fit a sphere rolling without slipping on a surface.",
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=f"spherejax {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
     rep = commands.add_parser("reproduce", help="every case and orbit of the paper, audited")
     rep.add_argument("--out", default="figures", help="folder for PNGs and summary.md")
-    rep.add_argument("--t-scale", type=float, default=1.0, help="fraction of each duration")
-    rep.add_argument("--num-points", type=int, default=4001, help="samples per run")
+    rep.add_argument("--t-scale", type=_positive, default=1.0, help="fraction of each duration")
+    rep.add_argument("--num-points", type=_samples, default=20001, help="samples per run")
     rep.set_defaults(run=_reproduce)
 
     sim = commands.add_parser("simulate", help="one run from a config file or a paper case")
     sim.add_argument("config", nargs="?", type=pathlib.Path, default=None)
     sim.add_argument("--case", help="a special case: 1-7 or 1a")
     sim.add_argument("--friction", action="store_true", help="with the paper's air drag")
-    sim.add_argument("--t1", type=float, default=None, help="duration in s")
-    sim.add_argument("--num-points", type=int, default=4001, help="samples (default 4001)")
-    sim.add_argument("--plot", help="write the x-y orbit to this PNG")
+    sim.add_argument("--t1", type=_positive, default=None, help="duration in s")
+    sim.add_argument("--num-points", type=_samples, default=None, help="samples (default 4001)")
+    sim.add_argument("--plot", help="write the x-y orbit to this image (.png, .pdf, .svg)")
     sim.add_argument("--animate", help="write an animation (.gif, or .mp4 with ffmpeg)")
     sim.add_argument("--json", action="store_true", help="print the summary as JSON")
-    sim.add_argument("--out", help="write the samples as CSV or .npz")
+    sim.add_argument("--out", help="write every sampled quantity as .csv, .npz or .nc")
     sim.set_defaults(run=_simulate)
 
     swp = commands.add_parser("sweep", help="a sweep described by a config file")
     swp.add_argument("config", type=pathlib.Path)
+    swp.add_argument("--plot", help="write a map of the outcomes over two sweep axes")
     swp.add_argument("--no-progress", action="store_true")
     swp.set_defaults(run=_sweep)
 
     fit = commands.add_parser("fit", help="a fit described by a config file")
     fit.add_argument("config", type=pathlib.Path)
-    fit.add_argument("--plot", help="write a diagnostic figure to this PNG")
+    fit.add_argument("--plot", help="write a diagnostic figure to this image")
     fit.add_argument("--no-progress", action="store_true")
     fit.set_defaults(run=_fit)
     return parser
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"spherejax: warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
+    from . import runtime
+
     args = build_parser().parse_args(argv)
-    use_every_core()
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
-    from ._config import ConfigError
-
+    runtime.start()
     try:
-        return args.run(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line_warning
+            return args.run(args)
     except ConfigError as error:
         print(f"spherejax: {error}", file=sys.stderr)
         return 2

@@ -28,44 +28,81 @@ def _finite(traj: Trajectory, *fields: str) -> list[np.ndarray]:
     return [a[keep] for a in arrays]
 
 
+STOP_WORDS = {
+    Status.SUCCESS: "reaches t1",
+    Status.LIFTOFF: "lifts off",
+    Status.SLIP: "starts to slip",
+    Status.SINGULAR: "falls in",
+    Status.EVENT: "stopped by an event",
+}
+
+
+def status_line(traj: Trajectory) -> str:
+    """What the solve did, for a title: "falls in at t = 13.50 s", "t = 0 to 400 s", ..."""
+    status, t_end = Status(int(traj.status)), float(traj.t_end)
+    if status == Status.SUCCESS:
+        return f"t = {float(traj.t[0]):.4g} to {t_end:.4g} s"
+    return f"{STOP_WORDS.get(status, status.name)} at t = {t_end:.4g} s"
+
+
+def _title(ax, traj: Trajectory, title: str | None, default: str) -> None:
+    ax.set_title(f"{title or default}\n{status_line(traj)}", fontsize="medium")
+
+
+def _start_and_end(ax, traj: Trajectory, *coords: np.ndarray) -> None:
+    """Mark the first and last samples, with a legend below the axes (never over the path)."""
+    ax.plot(*(c[:1] for c in coords), "o", color="C2", ms=6, label="start", zorder=3)
+    end = "end" if int(traj.status) == Status.SUCCESS else status_line(traj).split(" at ")[0]
+    ax.plot(*(c[-1:] for c in coords), "X", color="C3", ms=7, label=end, zorder=3)
+
+
 def orbit_xy(traj: Trajectory, title: str | None = None) -> Figure:
-    """The path in the x-y plane, like the paper's Figs. 4-7. Returns the figure."""
+    """The path in the x-y plane, like the paper's Figs. 4-7, with its start, its end and what
+    ended it in the title. Returns the figure."""
     x, y = _finite(traj, "x", "y")
-    fig = Figure(figsize=(5, 5))
+    fig = Figure(figsize=(5, 5.6), layout="constrained")
     ax = fig.add_subplot()
-    ax.plot(x, y, lw=0.8)
-    ax.plot(x[:1], y[:1], "o", color="C3", label="start")
+    ax.plot(x, y, lw=0.8, color="C0")
+    _start_and_end(ax, traj, x, y)
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel(r"$x(t) = \rho\cos\varphi$ [m]")
-    ax.set_ylabel(r"$y(t) = \rho\sin\varphi$ [m]")
-    ax.set_title(title or f"x-y orbit, t = {float(traj.t_end):.4g} s")
-    ax.legend(loc="upper right")
+    ax.set_xlabel(r"$x = \rho\cos\varphi$ [m]")
+    ax.set_ylabel(r"$y = \rho\sin\varphi$ [m]")
+    _title(ax, traj, title, "x-y orbit")
+    fig.legend(loc="outside lower center", ncols=2, frameon=False)
     return fig
 
 
-def trajectory_3d(traj: Trajectory, title: str | None = None, resolution: int = 60) -> Figure:
-    """The path drawn on the shaded surface, like the paper's Figs. 8-14. Returns the figure."""
-    x, y, z, rho = _finite(traj, "x", "y", "z", "rho")
+def _surface_ring(traj: Trajectory, rho: np.ndarray, resolution: int):
+    """The surface around the path: a ring wide enough to see even for a short path."""
     surface = traj.model.surface
-    radii = np.linspace(rho.min(), rho.max(), resolution)
+    low, high = float(rho.min()), float(rho.max())
+    pad = max(0.15 * (high - low), 0.25 * high)
+    inner = max(float(surface.inner_edge()), 0.0)
+    radii = np.linspace(max(low - pad, inner + 1e-3 * high), high + pad, resolution)
     heights = np.asarray(jnp.vectorize(surface.height)(jnp.asarray(radii)))
     angles = np.linspace(0, 2 * np.pi, resolution)
     grid_r, grid_a = np.meshgrid(radii, angles)
-    fig = Figure(figsize=(6, 5))
+    return grid_r * np.cos(grid_a), grid_r * np.sin(grid_a), np.broadcast_to(heights, grid_r.shape)
+
+
+def trajectory_3d(traj: Trajectory, title: str | None = None, resolution: int = 60) -> Figure:
+    """The path drawn on the surface shaded by height (with a colour bar), like the paper's
+    Figs. 8-14. Returns the figure."""
+    x, y, z, rho = _finite(traj, "x", "y", "z", "rho")
+    fig = Figure(figsize=(6.4, 5.2), layout="constrained")
     ax = fig.add_subplot(projection="3d")
-    ax.plot_surface(
-        grid_r * np.cos(grid_a),
-        grid_r * np.sin(grid_a),
-        np.broadcast_to(heights, grid_r.shape),
-        cmap=matplotlib.colormaps["viridis"],
-        alpha=0.35,
-        linewidth=0,
-    )
-    ax.plot(x, y, z, color="C3", lw=0.8)
+    shaded = ax.plot_surface(
+        *_surface_ring(traj, rho, resolution), cmap=matplotlib.colormaps["viridis"],
+        alpha=0.45, linewidth=0, antialiased=False,
+    )  # fmt: skip
+    ax.plot(x, y, z, color="C3", lw=1.0)
+    _start_and_end(ax, traj, x, y, z)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.set_title(title or f"trajectory on the surface, t = {float(traj.t_end):.4g} s")
+    _title(ax, traj, title, "path on the surface")
+    fig.colorbar(shaded, ax=ax, shrink=0.6, pad=0.08, label="height z [m]")
+    fig.legend(loc="outside lower center", ncols=2, frameon=False)
     return fig
 
 
@@ -104,7 +141,7 @@ def coordinates(traj: Trajectory, title: str | None = None) -> Figure:
         ax.set_ylabel(label)
     for ax in axes[1]:
         ax.set_xlabel("t [s]")
-    fig.suptitle(title or "coordinates and rates")
+    fig.suptitle(f"{title or 'coordinates and rates'}\n{status_line(traj)}", fontsize="medium")
     return fig
 
 
@@ -120,7 +157,7 @@ def energies(traj: Trajectory, title: str | None = None) -> Figure:
     ax.plot(t, total, "k", lw=1.5, label="total E = T + V")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("energy [J]")
-    ax.set_title(title or "energies")
+    _title(ax, traj, title, "energies")
     ax.legend()
     return fig
 
@@ -135,7 +172,7 @@ def normal_force(traj: Trajectory, title: str | None = None) -> Figure:
     ax.axhline(0.0, color="0.5", lw=0.8)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("normal force [N]")
-    ax.set_title(title or "normal force (lift-off where N < 0)")
+    _title(ax, traj, title, "normal force (lift-off where N < 0)")
     ax.legend()
     return fig
 
@@ -165,66 +202,100 @@ def effective_potential(model, y0, title: str | None = None, num: int = 400) -> 
 
 
 def sweep_map(
-    x, y, result, title: str | None = None, curves=(), xlabel: str = "x", ylabel: str = "y"
-) -> Figure:
-    """A sweep over a grid drawn as a map of statuses (colour) with optional curves.
+    x, y, result, title: str | None = None, curves=(), xlabel: str = "x", ylabel: str = "y",
+    model=None,
+) -> Figure:  # fmt: skip
+    """A sweep over a grid drawn as a map of outcomes (colour) with optional curves.
 
     **Arguments:** `x`, `y`, the grid axes (lengths nx, ny, the sweep built by
     `sj.sweep_grid` with x slowest); `result`, the `SweepResult`; `curves`, (xs, ys, label)
-    triples drawn on top, e.g. an analytic separatrix; `xlabel`, `ylabel` with units.
+    triples drawn on top, e.g. an analytic separatrix; `xlabel`, `ylabel` with units; `model`:
+    given, each cell shows what happened physically (`SweepResult.outcomes`), else its status.
     """
-    status = np.asarray(result.status).reshape(len(x), len(y)).T
-    codes = sorted(set(status.ravel().tolist()))
-    index = np.searchsorted(codes, status)
-    fig = Figure(figsize=(6, 4.5), layout="constrained")
+    if model is not None:
+        labels = np.asarray(result.outcomes(model))
+    else:
+        labels = np.array([Status(int(c)).name for c in np.asarray(result.status)])
+    grid = labels.reshape(len(x), len(y)).T
+    names = sorted(set(grid.ravel().tolist()))
+    index = np.searchsorted(names, grid)
+    fig = Figure(figsize=(6.4, 4.8), layout="constrained")
     ax = fig.add_subplot()
     cmap = matplotlib.colormaps["tab10"].resampled(10)
-    mesh = ax.pcolormesh(x, y, index, cmap=cmap, vmin=-0.5, vmax=9.5, shading="nearest")
-    mesh.set_array(index.ravel())
-    handles = [
-        matplotlib.patches.Patch(color=cmap(i), label=Status(code).name)
-        for i, code in enumerate(codes)
-    ]
+    ax.pcolormesh(x, y, index, cmap=cmap, vmin=-0.5, vmax=9.5, shading="nearest")
+    handles = [matplotlib.patches.Patch(color=cmap(i), label=n) for i, n in enumerate(names)]
     for xs, ys, label in curves:
         (line,) = ax.plot(xs, ys, "k", lw=1.5, label=label)
         handles.append(line)
-    ax.legend(handles=handles, loc="best", fontsize="small")
+    fig.legend(handles=handles, loc="outside right upper", fontsize="small", frameon=False)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
-    ax.set_title(title or "sweep: status of each trajectory")
+    ax.set_title(title or "sweep: outcome of each trajectory")
     return fig
 
 
-def fit_diagnostics(result, t_obs=None, xy_obs=None, title: str | None = None) -> Figure:
-    """A fit's loss history and, given observations, the fitted path over the observed one."""
-    fig = Figure(figsize=(10, 4), layout="constrained")
+def _fitted_path(ax, result, t_end: float, label: str):
+    from ._integrate import simulate_to_end
+
+    traj = simulate_to_end(result.model, result.y0, t_end, num_points=4000)
+    x, y, rho, phi = _finite(traj, "x", "y", "rho", "phi")
+    ax.plot(x, y, lw=1.0, color="C0", label=label)
+    return rho, phi
+
+
+def fit_diagnostics(
+    result, t_obs=None, xy_obs=None, title: str | None = None, target=None
+) -> Figure:
+    """A fit's loss history (with the fitted values) beside the fitted path over the observed
+    one (`t_obs`, `xy_obs`) or over the target Kepler ellipse (`target`, a `KeplerOrbit`)."""
+    fig = Figure(figsize=(10, 4.6), layout="constrained")
     left, right = fig.subplots(1, 2)
     left.semilogy(np.arange(1, len(result.history) + 1), result.history, "o-", ms=3)
     left.set_xlabel("optimiser step")
     left.set_ylabel("loss")
-    left.set_title(result.message)
+    left.set_title(result.message, fontsize="small", wrap=True)
+    values = {k: np.ravel(v) for k, v in result.values.items()}
+    text = "\n".join(f"{k} = {', '.join(f'{x:.6g}' for x in v)}" for k, v in values.items())
+    box = {"facecolor": "white", "alpha": 0.8, "edgecolor": "0.8"}
+    left.text(0.97, 0.97, text, transform=left.transAxes, family="monospace", fontsize="small",
+              ha="right", va="top", bbox=box)  # fmt: skip
     if xy_obs is not None:
-        from ._integrate import simulate
-
-        traj = simulate(result.model, result.y0, float(t_obs[-1]), num_points=2000)
         xy_obs = np.asarray(xy_obs)
-        right.plot(xy_obs[:, 0], xy_obs[:, 1], ".", ms=3, label="observed")
-        right.plot(np.asarray(traj.x), np.asarray(traj.y), lw=0.8, label="fitted")
-        right.set_aspect("equal", adjustable="datalim")
-        right.set_xlabel("x [m]")
-        right.set_ylabel("y [m]")
-        right.legend()
-    else:
-        values = {k: np.ravel(v) for k, v in result.values.items()}
-        right.axis("off")
-        text = "\n".join(f"{k} = {', '.join(f'{x:.6g}' for x in v)}" for k, v in values.items())
-        right.text(0.0, 0.5, text, family="monospace", va="center")
+        _fitted_path(right, result, float(t_obs[-1]), "fitted")
+        right.plot(xy_obs[:, 0], xy_obs[:, 1], ".", ms=3, color="C1", label="observed")
+        right.set_title("fitted path over the observations", fontsize="medium")
+    elif target is not None:
+        rho, phi = _fitted_path(right, result, 1.5 * float(target.period), "fitted, 1.5 periods")
+        phis = np.linspace(0, 2 * np.pi, 721)
+        # An orientation-free target is drawn with its periapsis where the fitted orbit has it.
+        turn = float(phi[np.argmin(rho)]) if target.periapsis_angle is None else 0.0
+        radius = np.asarray(target.radius(phis - turn))
+        right.plot(radius * np.cos(phis), radius * np.sin(phis), "--", color="C1",
+                   label="target ellipse")  # fmt: skip
+        right.set_title("fitted orbit against the target", fontsize="medium")
+    right.set_aspect("equal", adjustable="datalim")
+    right.set_xlabel("x [m]")
+    right.set_ylabel("y [m]")
+    right.legend(loc="upper right", fontsize="small")
     fig.suptitle(title or "fit")
     return fig
 
 
-def animate(traj: Trajectory, path, frames: int = 120, fps: int = 24) -> Figure:
-    """Animate the sphere rolling on the surface into `path` (.gif by pillow, .mp4 by ffmpeg).
+def _frame_times(traj: Trajectory, frames: int) -> np.ndarray:
+    """Evenly spaced frame times close enough to follow the motion: at its fastest the sphere
+    moves at most a fiftieth of the path's extent per frame. A long run is animated over its
+    first part, a short one over all of it."""
+    t, x, y, z = _finite(traj, "t", "x", "y", "z")
+    speeds = np.sqrt(np.diff(x) ** 2 + np.diff(y) ** 2 + np.diff(z) ** 2) / np.diff(t)
+    extent = max(np.ptp(x), np.ptp(y), 1e-300)
+    step = extent / (50 * max(float(np.max(speeds, initial=0.0)), 1e-300))
+    return np.linspace(t[0], min(t[-1], t[0] + (frames - 1) * step), frames)
+
+
+def animate(traj: Trajectory, path, frames: int = 150, fps: int = 25) -> Figure:
+    """Animate the sphere rolling on the surface into `path` (.gif by pillow, .mp4 by ffmpeg),
+    with each frame's time in its title and frames close enough to follow the motion (a long
+    run is animated over its first part; see `_frame_times`).
 
     **Returns:** the figure of the last frame. Raises ValueError for an MP4 without ffmpeg.
     """
@@ -237,16 +308,26 @@ def animate(traj: Trajectory, path, frames: int = 120, fps: int = 24) -> Figure:
         writer = animation.PillowWriter(fps=fps)
     else:
         raise ValueError(f"animate writes .gif or .mp4, got {path!r}.")
-    fig = trajectory_3d(traj)
-    ax = fig.axes[0]
-    x, y, z = _finite(traj, "x", "y", "z")
-    (ball,) = ax.plot(x[:1], y[:1], z[:1], "o", color="k", ms=8)
-    picks = np.linspace(0, len(x) - 1, frames).astype(int)
+    t, x, y, z, rho = _finite(traj, "t", "x", "y", "z", "rho")
+    times = _frame_times(traj, frames)
+    fig = Figure(figsize=(4.8, 4.2), dpi=72, layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    ax.plot_surface(*_surface_ring(traj, rho, 30), color="0.75", alpha=0.4, linewidth=0)
+    keep = t <= times[-1]
+    ax.plot(x[keep], y[keep], z[keep], color="C0", lw=0.6, alpha=0.5)
+    (trail,) = ax.plot([], [], [], color="C3", lw=1.5)
+    (ball,) = ax.plot([], [], [], "o", color="k", ms=7)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    position = [np.interp(times, t, c) for c in (x, y, z)]
 
     def update(i):
-        j = picks[i]
-        ball.set_data_3d(x[j : j + 1], y[j : j + 1], z[j : j + 1])
-        return (ball,)
+        start = max(0, i - 15)
+        trail.set_data_3d(*(c[start : i + 1] for c in position))
+        ball.set_data_3d(*(c[i : i + 1] for c in position))
+        ax.set_title(f"t = {times[i]:.2f} s", fontsize="medium")
+        return ball, trail
 
     animation.FuncAnimation(fig, update, frames=frames, blit=False).save(path, writer=writer)
     return fig

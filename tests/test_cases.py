@@ -1,4 +1,4 @@
-"""The paper's presets: values from PARAMETERS.md, and the elliptic orbits' own consistency."""
+"""The paper's presets: values from docs/paper.md, and the elliptic orbits' own consistency."""
 
 import numpy as np
 import pytest

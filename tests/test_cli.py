@@ -7,9 +7,13 @@ import subprocess
 import sys
 
 import numpy as np
+import pandas
 import pytest
+import xarray
 
+import spherejax
 from spherejax import cli
+from spherejax._trajectory import OBSERVABLES as Trajectory_OBSERVABLES
 
 EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples")
 
@@ -41,13 +45,77 @@ def test_simulate_a_case_with_every_output(tmp_path, capsys):
     argv = ["simulate", "--case", "5", "--t1", "1", "--json", "--num-points", "101"]
     argv += ["--out", str(tmp_path / "run.csv"), "--plot", str(tmp_path / "run.png")]
     argv += ["--animate", str(tmp_path / "run.gif")]
-    assert cli.main(argv) == 0
+    assert cli.main(argv) == 0  # a lift-off is a result
     summary = _json(capsys)
     assert summary["status"].startswith("LIFTOFF at t = 0.35076")
-    samples = np.loadtxt(tmp_path / "run.csv", delimiter=",")
-    assert samples.shape == (101, 5) and np.isnan(samples[-1, 1])
+    # Samples follow the solution up to the lift-off, and the CSV has a plain header of every
+    # quantity, so pandas reads it as it is.
+    table = pandas.read_csv(tmp_path / "run.csv")
+    assert list(table.columns) == ["t", *Trajectory_OBSERVABLES]
+    assert len(table) == 101 and np.all(np.isfinite(table.to_numpy()))
+    assert table["t"].iloc[-1] == pytest.approx(0.3507654, abs=1e-6)
     assert (tmp_path / "run.png").stat().st_size > 10_000
-    assert (tmp_path / "run.gif").read_bytes()[:3] == b"GIF"
+    gif = (tmp_path / "run.gif").read_bytes()
+    assert gif[:3] == b"GIF" and len(gif) < 2_000_000
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".nc"])
+def test_simulate_writes_npz_and_netcdf_with_every_quantity(tmp_path, capsys, suffix):
+    out = tmp_path / f"run{suffix}"
+    argv = ["simulate", "--case", "1", "--t1", "2", "--num-points", "21", "--out", str(out)]
+    assert cli.main(argv) == 0
+    if suffix == ".npz":
+        data = np.load(out, allow_pickle=False)
+        assert set(data.files) >= {"t", *Trajectory_OBSERVABLES, "status", "t_end"}
+        energy = data["energy"]
+    else:
+        data = xarray.open_dataset(out)
+        assert data["normal_force"].attrs["units"] == "N" and data.attrs["surface.n"] == 1.0
+        energy = data["energy"].values
+    assert np.ptp(energy) < 1e-9 * abs(energy[0])  # case 1 conserves its energy
+
+
+BAD_VALUES = {
+    "negative t1": (["simulate", "--case", "1", "--t1", "-5"], "--t1: must be a finite number > 0"),
+    "one sample": (["simulate", "--case", "1", "--num-points", "1"], "must be an integer >= 2"),
+    "negative t-scale": (["reproduce", "--t-scale", "-1"], "--t-scale: must be a finite number"),
+    "unknown output": (["simulate", "--case", "1", "--out", "run.txt"], ".csv, .npz, .nc"),
+    "missing folder": (["simulate", "--case", "1", "--plot", "no/such/f.png"], "does not exist"),
+}
+
+
+def _exit_code(argv) -> int:
+    """The command's exit code, whether argparse exits or main returns."""
+    try:
+        return cli.main(argv)
+    except SystemExit as exit_info:
+        return exit_info.code
+
+
+@pytest.mark.parametrize("kind", BAD_VALUES)
+def test_bad_options_exit_2_with_one_line(capsys, kind):
+    argv, message = BAD_VALUES[kind]
+    assert _exit_code(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and message in err, err
+
+
+def test_version(capsys):
+    assert _exit_code(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"spherejax {spherejax.__version__}"
+
+
+def test_a_solve_that_gives_up_exits_1_without_statistics(tmp_path, capsys):
+    path = tmp_path / "long.toml"
+    path.write_text("[surface]\na = 1\n[initial]\nrho = 1\nphidot = 3\n[run]\nt1 = 1e9\n")
+    with path.open("a") as f:
+        f.write("max_steps = 50\n")
+    assert cli.main(["simulate", str(path), "--json"]) == 1
+    captured = capsys.readouterr()
+    report = json.loads(captured.out.strip().splitlines()[-1])
+    assert report["status"].startswith("MAX_STEPS") and report["num_steps"] == 50
+    assert "rho_min" not in report and "energy_drift_relative" not in report
+    assert "[run] max_steps" in captured.err and captured.err.count("\n") == 1
 
 
 def test_simulate_the_sample_config(examples, capsys, tmp_path):
@@ -57,13 +125,36 @@ def test_simulate_the_sample_config(examples, capsys, tmp_path):
     assert int(np.load(out)["status"]) == 3
 
 
-def test_sweep_sample_config_resumes_from_its_store(examples, capsys):
-    config = str(examples / "separatrix_sweep.toml")
-    assert cli.main(["sweep", config, "--no-progress"]) == 0
+def test_sweep_sample_config_resumes_from_its_store(examples, capsys, tmp_path):
+    config = examples / "separatrix_sweep.toml"
+    plot = tmp_path / "map.png"
+    assert cli.main(["sweep", str(config), "--no-progress", "--plot", str(plot)]) == 0
     first = _json(capsys)
     assert first["rows"] == 96 and (examples / "separatrix.zarr" / "zarr.json").exists()
-    assert cli.main(["sweep", config, "--no-progress"]) == 0
+    outcomes, statuses = first["outcomes"], first["statuses"]
+    assert (
+        outcomes["falls in"] == statuses["SINGULAR"]
+        and outcomes["lifts off"] == statuses["LIFTOFF"]
+    )
+    assert (
+        outcomes["bound"] + outcomes["escapes"] == statuses["SUCCESS"] and outcomes["escapes"] > 0
+    )
+    assert plot.stat().st_size > 10_000
+    assert cli.main(["sweep", str(config), "--no-progress"]) == 0
     assert _json(capsys) == first
+    # The store opens in xarray with the swept axes as coordinates, and units.
+    store = xarray.open_zarr(examples / "separatrix.zarr", consolidated=False)
+    assert {"rho0", "phidot0"} <= set(store["status"].coords)
+    assert store["rho_min"].attrs["units"] == "m" and store["rho0"].attrs["units"] == "m"
+    # The commonest edit, a new t1, is refused in the config's own words (TOML), in one line.
+    config.write_text(config.read_text().replace("t1 = 60.0", "t1 = 30.0"))
+    assert cli.main(["sweep", str(config), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "set resume = false in [sweep]" in err and "t1" in err, err
+    config.write_text(
+        config.read_text().replace("chunk_size = 64", "chunk_size = 64\nresume = false")
+    )
+    assert cli.main(["sweep", str(config), "--no-progress"]) == 0
 
 
 @pytest.mark.parametrize("name", ["kepler_fit.toml", "trajectory_fit.toml"])
@@ -78,26 +169,46 @@ def test_fit_sample_configs(examples, capsys, name, tmp_path):
         assert abs(report["values"]["surface.a"] - 1) < 4 * report["stderr"]["surface.a"]
 
 
+BASE_CONFIG = {"surface": "a = 1", "initial": "rho = 1.0\nphidot = 1.0", "run": "t1 = 1.0"}
 BAD_CONFIGS = {
-    "unknown key": ("[surface]\na = 1\nq = 2\n", "unknown key surface.q; allowed: a, h, n"),
-    "wrong type": ('[surface]\na = "x"\n', "surface.a = 'x' must be a number"),
-    "invalid value": ("[surface]\na = 1\n[sphere]\nm = -1\n", "sphere.m = -1 must be a number > 0"),
-    "unknown section": ("[surface]\na = 1\n[bogus]\n", "unknown section [bogus]"),
-    "off the domain": ("[surface]\na = 1\nh = 2\nn = 0.5\n", "outside the surface's domain"),
-    "not TOML": ("[surface\n", "not valid TOML"),
+    "unknown key": ({"surface": "a = 1\nq = 2"}, "unknown key surface.q; allowed: a, h, n"),
+    "wrong type": ({"surface": 'a = "x"'}, "surface.a = 'x' must be a finite number"),
+    "invalid value": ({"sphere": "m = -1"}, "sphere.m = -1 must be a finite number > 0"),
+    "not finite": ({"initial": "rho = 1.0\nphidot = nan"}, "initial.phidot = nan must be a"),
+    "rtol too small": ({"run": "t1 = 1.0\nrtol = 1e-30"}, "use rtol >= 2.2e-14."),
+    "unknown section": ({"bogus": ""}, "unknown section [bogus]"),
+    "off the domain": ({"surface": "a = 1\nh = 2\nn = 0.5"}, "outside the surface's domain"),
+    "not TOML": (None, "not valid TOML"),
 }
 
 
 @pytest.mark.parametrize("kind", BAD_CONFIGS)
 def test_config_errors_exit_2_with_one_line(tmp_path, capsys, kind):
-    text, message = BAD_CONFIGS[kind]
+    sections, message = BAD_CONFIGS[kind]
     path = tmp_path / "bad.toml"
-    path.write_text(
-        text + ("[initial]\nrho = 1.0\nphidot = 1.0\n[run]\nt1 = 1.0\n" * (kind != "not TOML"))
-    )
+    if sections is None:
+        path.write_text("[surface\n")
+    else:
+        tables = BASE_CONFIG | sections
+        path.write_text("".join(f"[{name}]\n{body}\n" for name, body in tables.items()))
     assert cli.main(["simulate", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and str(path) in err and message in err, err
+    assert "enable float64" not in err
+
+
+def test_warnings_are_one_line(tmp_path, capsys):
+    path = tmp_path / "k.toml"
+    path.write_text("[surface]\na = 1\n[sphere]\nk = 5\n[initial]\nrho = 1\nphidot = 3\n")
+    with path.open("a") as f:
+        f.write("[run]\nt1 = 0.5\nnum_points = 11\n")
+    assert cli.main(["simulate", str(path)]) == 0
+    err = capsys.readouterr().err.strip()
+    assert (
+        err
+        == "spherejax: warning: k=5.0 lies outside the physical range 0 <= k <= 2/3 of a "
+        + ("sphere's inertia.")
+    )
 
 
 def test_missing_config_and_unknown_case(capsys, tmp_path):
@@ -108,7 +219,7 @@ def test_missing_config_and_unknown_case(capsys, tmp_path):
 
 
 def test_the_command_makes_every_core_a_device():
-    code = "from spherejax import cli; cli.use_every_core(); import jax, os; "
+    code = "from spherejax import runtime; runtime.use_every_core(); import jax, os; "
     code += "print(jax.device_count(), len(os.sched_getaffinity(0)))"
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)

@@ -88,7 +88,7 @@ def test_precession_loss_gradients_match_finite_differences():
 def test_kepler_fit_recovers_the_gravity_well():
     result = sj.fit.fit_to_orbit(WRONG_WELL, TARGET.periapsis_state(), TARGET, progress=False)
     assert result.converged, result.message
-    # k = 0: the Kepler surface of GM = 1 is a = -GM/g = -1, n = -1 (DESIGN, gravity well).
+    # k = 0: the Kepler surface of GM = 1 is a = -GM/g = -1, n = -1 (the gravity well).
     np.testing.assert_allclose(result.values["surface.a"], -1.0, atol=1e-3)
     np.testing.assert_allclose(result.values["surface.n"], -1.0, atol=1e-3)
     assert result.history[-1] < 1e-3 * result.history[0]

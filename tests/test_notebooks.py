@@ -7,6 +7,10 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
+# Subprocesses (kernels, interpreters) share one worker, so they never compete for the cores.
+pytestmark = pytest.mark.xdist_group("subprocesses")
+
+
 NOTEBOOKS = sorted((pathlib.Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
 
 

@@ -122,3 +122,17 @@ def test_derivatives_at_a_zero_base_are_exact():
     # d/dn x^n -> 0 as x -> 0 for n > 0; derivatives in a, h, n at the floor are finite.
     grads = jax.grad(lambda p: sj.PowerSurface(*p).height(2.0))(jnp.array([1.0, 2.0, 2.0]))
     np.testing.assert_array_equal(grads, [0.0, 0.0, 0.0])
+
+
+def test_a_bad_parameter_is_named():
+    with pytest.raises(ValueError, match=r"PowerSurface: a='one' must be a number"):
+        sj.PowerSurface(a="one")
+    with pytest.raises(ValueError, match=r"PowerSumSurface: n=\['x'\] must be a number"):
+        sj.PowerSumSurface(a=[1.0], n=["x"])
+
+
+def test_a_function_surface_says_what_its_function_must_take():
+    with pytest.raises(ValueError, match=r"fn must take \(rho, params\).*TypeError"):
+        sj.FunctionSurface(lambda rho: -1 / rho)
+    with pytest.raises(ValueError, match="must return a scalar height"):
+        sj.FunctionSurface(lambda rho, p: jnp.stack([rho, rho]))

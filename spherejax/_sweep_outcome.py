@@ -1,0 +1,54 @@
+"""What happened to each row of a sweep, in words: bound, escapes, falls in, lifts off, ...
+
+A status says how a solve ended; a row that reached t1 (SUCCESS) may be a bound orbit or one
+on its way out. For a frictionless model the orbit's class comes from the effective potential
+(`analysis.classify`, no integration); with dissipation such a row only "reaches t1".
+"""
+
+import jax
+import numpy as np
+
+from . import analysis
+from ._params import with_parameters
+from ._status import Status
+
+OUTCOMES = {
+    Status.LIFTOFF: "lifts off",
+    Status.SLIP: "slips",
+    Status.SINGULAR: "falls in",
+    Status.EVENT: "stopped by an event",
+    Status.MAX_STEPS: "solver gave up",
+    Status.NONFINITE: "solver gave up",
+    Status.EVENT_NOT_LOCATED: "solver gave up",
+    Status.INVALID_INPUT: "invalid input",
+}
+MOTIONS = {
+    analysis.Motion.BOUND: "bound",
+    analysis.Motion.ESCAPES: "escapes",
+    analysis.Motion.FALLS: "falls in",
+}
+
+
+def conservative(model) -> bool:
+    """Whether the model conserves energy (no drag, no rolling resistance)."""
+    return model.drag is None and model.rolling_resistance is None
+
+
+def sweep_outcomes(model, result) -> np.ndarray:
+    """One label per row of a `SweepResult` of `model`: the physical stop where the solve
+    stopped early, else the orbit's class ("bound", "escapes", "falls in" after t1) for a
+    frictionless model and "reaches t1" with dissipation.
+
+    **Returns:** an array of strings, one per row.
+    """
+    status = np.asarray(result.status)
+    labels = np.array([OUTCOMES.get(Status(int(code)), "reaches t1") for code in status], object)
+    reached = status == Status.SUCCESS
+    if conservative(model) and reached.any():
+        rows = np.flatnonzero(reached)
+        params = {path: values[rows] for path, values in result.params.items()}
+        codes = jax.jit(jax.vmap(lambda p, y: analysis.classify(with_parameters(model, p), y)))(
+            params, result.y0[rows]
+        )
+        labels[rows] = [MOTIONS[analysis.Motion(int(code))] for code in np.asarray(codes)]
+    return labels.astype(str)
