@@ -7,6 +7,7 @@ import warnings
 
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from helpers import scipy_event_time
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -49,6 +50,9 @@ def test_one_failing_element_leaves_the_others_exactly_as_alone():
     np.testing.assert_array_equal(dirty.ys[jnp.array([0, 2])], clean.ys)
     np.testing.assert_array_equal(dirty.num_steps[jnp.array([0, 2])], clean.num_steps)
 
+
+# The fuzz report reads what the fuzz recorded: both run on one worker, in order.
+pytestmark = pytest.mark.xdist_group("events")
 
 FUZZ_LOG = os.environ.get("SPHEREJAX_FUZZ_LOG")
 _outcomes: dict[str, int] = {}

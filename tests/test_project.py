@@ -24,7 +24,7 @@ def test_nothing_points_outside_the_clone(path):
 
 def test_the_paper_is_cited_by_title_authors_and_journal():
     for path in (ROOT / "README.md", ROOT / "docs" / "paper.md", ROOT / "CITATION.cff"):
-        text = path.read_text()
+        text = " ".join(path.read_text().split())
         assert "Marín Quiroz" in text and "Revista Mexicana de Física" in text, path
         assert "Motion of a rolling sphere on an azimuthally symmetric surface" in text, path
 
