@@ -59,11 +59,14 @@ def _runs():
         yield cases.elliptic_orbit(orbit), ("orbit_xy",)
 
 
-def reproduce(out: str, t_scale: float = 1.0, num_points: int = 20001, echo=print) -> list[dict]:
+SAMPLES = 20001
+"""Samples per run: enough to resolve case 1's periapsis passages (its phidot peaks) to 1e-3."""
+
+
+def reproduce(out: str, t_scale: float = 1.0, num_points: int = SAMPLES, echo=print) -> list[dict]:
     """Run every preset for t_scale times its paper duration; write PNGs and summary.md to out.
 
-    Samples are spread evenly up to where each solve stopped (`simulate_to_end`); 20001 of them
-    resolve case 1's periapsis passages (its phidot peaks) to 1e-3.
+    Samples are spread evenly up to where each solve stopped (`simulate_to_end`).
 
     **Returns:** one dict per run (the summary row plus figure names and timings).
     """

@@ -59,3 +59,16 @@ STATUS_ATTRS = {
     "flag_meanings": " ".join(status.name for status in Status),
 }
 """CF-style attributes that name the status codes, for stored or exported statuses."""
+
+NUMERICAL_FAILURES = frozenset({Status.MAX_STEPS, Status.NONFINITE, Status.EVENT_NOT_LOCATED})
+"""Statuses that mean the solver gave up, as opposed to a physical stop or a success."""
+
+OUTCOME_WORDS = {
+    Status.LIFTOFF: "lifts off",
+    Status.SLIP: "slips",
+    Status.SINGULAR: "falls in",
+    Status.EVENT: "stopped by an event",
+    Status.INVALID_INPUT: "invalid input",
+} | {status: "solver gave up" for status in NUMERICAL_FAILURES}
+"""What a stop means physically, in words, for titles and sweep summaries (SUCCESS has none:
+a row that reached t1 is bound, escaping or only "reaches t1")."""

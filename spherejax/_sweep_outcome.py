@@ -10,18 +10,8 @@ import numpy as np
 
 from . import analysis
 from ._params import with_parameters
-from ._status import Status
+from ._status import OUTCOME_WORDS, Status
 
-OUTCOMES = {
-    Status.LIFTOFF: "lifts off",
-    Status.SLIP: "slips",
-    Status.SINGULAR: "falls in",
-    Status.EVENT: "stopped by an event",
-    Status.MAX_STEPS: "solver gave up",
-    Status.NONFINITE: "solver gave up",
-    Status.EVENT_NOT_LOCATED: "solver gave up",
-    Status.INVALID_INPUT: "invalid input",
-}
 MOTIONS = {
     analysis.Motion.BOUND: "bound",
     analysis.Motion.ESCAPES: "escapes",
@@ -42,7 +32,9 @@ def sweep_outcomes(model, result) -> np.ndarray:
     **Returns:** an array of strings, one per row.
     """
     status = np.asarray(result.status)
-    labels = np.array([OUTCOMES.get(Status(int(code)), "reaches t1") for code in status], object)
+    labels = np.array(
+        [OUTCOME_WORDS.get(Status(int(code)), "reaches t1") for code in status], object
+    )
     reached = status == Status.SUCCESS
     if conservative(model) and reached.any():
         rows = np.flatnonzero(reached)

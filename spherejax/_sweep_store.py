@@ -20,10 +20,11 @@ import numpy as np
 import zarr
 
 from ._status import STATUS_ATTRS, Status
+from ._trajectory import OBSERVABLES
 from ._types import STATE_NAMES
 
 MANIFEST_KEY = "spherejax_sweep"
-STATE_UNITS = ("m", "m/s", "rad", "rad/s")
+STATE_UNITS = tuple(OBSERVABLES[name][0] for name in STATE_NAMES)
 UNITS = {
     "t": "s",
     "t_end": "s",

@@ -23,6 +23,7 @@ import warnings
 
 from ._config import ConfigError
 from ._outputs import check_output, write_figure, write_samples
+from ._status import NUMERICAL_FAILURES, Status
 
 EPILOG = """configuration files (TOML): [surface] a, h, n; [sphere] k, m, g, mu_static,
 rolling_resistance; [drag] coeffs; [initial] rho, rhodot, phi, phidot;
@@ -34,8 +35,6 @@ rolling_resistance; [drag] coeffs; [initial] rho, rhodot, phi, phidot;
 Exit codes: 0 a result, 1 a numerical failure or an unconverged fit, 2 bad input."""
 
 PACKAGE = pathlib.Path(__file__).resolve().parent
-FAILURES = ("MAX_STEPS", "NONFINITE", "EVENT_NOT_LOCATED")
-"""Statuses that mean the solver gave up: the command exits 1 and reports no statistics."""
 
 
 def _positive(text: str) -> float:
@@ -86,7 +85,8 @@ def _reproduce(args) -> int:
     from ._reproduce import reproduce
 
     start = time.perf_counter()
-    rows = reproduce(args.out, t_scale=args.t_scale, num_points=args.num_points)
+    samples = {} if args.num_points is None else {"num_points": args.num_points}
+    rows = reproduce(args.out, t_scale=args.t_scale, **samples)
     figures = sum(len(row["figures"]) for row in rows)
     seconds = time.perf_counter() - start
     print(f"wrote {figures} figures and {args.out}/summary.md in {seconds:.1f} s")
@@ -130,9 +130,9 @@ def _simulate(args) -> int:
         traj = simulate_to_end(model, y0, t1, **run)
     traj.ys.block_until_ready()
     seconds = time.perf_counter() - start
-    status = traj.message.split(" ")[0]
-    if status in FAILURES:
-        advice = " (In a config file: [run] max_steps.)" * (status == "MAX_STEPS")
+    status = Status(int(traj.status))
+    if status in NUMERICAL_FAILURES:  # exit 1, and no statistics of samples it did not reach
+        advice = " (In a config file: [run] max_steps.)" * (status == Status.MAX_STEPS)
         print(f"spherejax: {name}: {traj.message}{advice}", file=sys.stderr)
         report = {"run": name, "status": traj.message, "t_end": float(traj.t_end)}
         report |= {"num_steps": int(traj.num_steps), "wall_time_s": seconds}
@@ -265,7 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep = commands.add_parser("reproduce", help="every case and orbit of the paper, audited")
     rep.add_argument("--out", default="figures", help="folder for PNGs and summary.md")
     rep.add_argument("--t-scale", type=_positive, default=1.0, help="fraction of each duration")
-    rep.add_argument("--num-points", type=_samples, default=20001, help="samples per run")
+    rep.add_argument("--num-points", type=_samples, default=None, help="samples per run")
     rep.set_defaults(run=_reproduce)
 
     sim = commands.add_parser("simulate", help="one run from a config file or a paper case")

@@ -14,7 +14,7 @@ from matplotlib import animation
 from matplotlib.figure import Figure
 
 from . import analysis
-from ._status import Status
+from ._status import NUMERICAL_FAILURES, OUTCOME_WORDS, Status
 from ._trajectory import Trajectory
 from ._types import STATE_NAMES
 
@@ -28,21 +28,13 @@ def _finite(traj: Trajectory, *fields: str) -> list[np.ndarray]:
     return [a[keep] for a in arrays]
 
 
-STOP_WORDS = {
-    Status.SUCCESS: "reaches t1",
-    Status.LIFTOFF: "lifts off",
-    Status.SLIP: "starts to slip",
-    Status.SINGULAR: "falls in",
-    Status.EVENT: "stopped by an event",
-}
-
-
 def status_line(traj: Trajectory) -> str:
     """What the solve did, for a title: "falls in at t = 13.50 s", "t = 0 to 400 s", ..."""
     status, t_end = Status(int(traj.status)), float(traj.t_end)
     if status == Status.SUCCESS:
         return f"t = {float(traj.t[0]):.4g} to {t_end:.4g} s"
-    return f"{STOP_WORDS.get(status, status.name)} at t = {t_end:.4g} s"
+    words = status.name if status in NUMERICAL_FAILURES else OUTCOME_WORDS[status]
+    return f"{words} at t = {t_end:.4g} s"
 
 
 def _title(ax, traj: Trajectory, title: str | None, default: str) -> None:
