@@ -13,12 +13,21 @@ from . import cases as cases
 from . import fit as fit
 from . import kepler as kepler
 from . import runtime as runtime
+from ._abstract_model import AbstractModel as AbstractModel
+from ._ball import RollingBall as RollingBall
 from ._drag import AbstractDrag as AbstractDrag
 from ._drag import PowerSeriesDrag as PowerSeriesDrag
+from ._events import Event as Event
+from ._grid_surface import GridSurface as GridSurface
+from ._height_field import AbstractHeightField as AbstractHeightField
+from ._height_field import HeightField as HeightField
+from ._height_field import Paraboloid as Paraboloid
+from ._height_field import Revolution as Revolution
 from ._integrate import SimulationError as SimulationError
 from ._integrate import simulate as simulate
 from ._integrate import simulate_to_end as simulate_to_end
 from ._model import RollingSphere as RollingSphere
+from ._solve import SolveOptions as SolveOptions
 from ._status import Status as Status
 from ._surface import AbstractSurface as AbstractSurface
 from ._surface import FunctionSurface as FunctionSurface
@@ -31,3 +40,36 @@ from ._sweep_store import SweepResult as SweepResult
 from ._trajectory import Trajectory as Trajectory
 
 __version__ = _metadata.version("spherejax")
+
+__all__ = [
+    "AbstractDrag",
+    "AbstractHeightField",
+    "AbstractModel",
+    "AbstractSurface",
+    "Event",
+    "FunctionSurface",
+    "GridSurface",
+    "HeightField",
+    "Paraboloid",
+    "PowerSeriesDrag",
+    "PowerSumSurface",
+    "PowerSurface",
+    "Revolution",
+    "RollingBall",
+    "RollingSphere",
+    "SimulationError",
+    "SolveOptions",
+    "Status",
+    "SweepResult",
+    "Trajectory",
+    "analysis",
+    "cases",
+    "fit",
+    "guarded_power",
+    "kepler",
+    "runtime",
+    "simulate",
+    "simulate_to_end",
+    "sweep",
+    "sweep_grid",
+]

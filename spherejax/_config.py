@@ -1,11 +1,14 @@
 """TOML configuration files of the `spherejax` command, checked key by key.
 
-Sections: [surface] a, h, n; [sphere] k, m, g, mu_static, rolling_resistance; [drag] coeffs;
-[initial] rho, rhodot, phi, phidot; [run] t1, num_points, rtol, atol, max_steps; [sweep] store,
-chunk_size, num_points, resume and [sweep.axes] (name = [values] or {start, stop, num}); [fit]
-kind ("orbit" or "trajectory"), params, fit_y0, steps, method, [fit.target] semi_major_axis,
-eccentricity, GM, periapsis_angle (orbit) or data (trajectory: a CSV of t, x, y[, z], relative
-to the config file). Any unknown key, wrong type or invalid value raises ConfigError naming the
+Sections: [surface] kind ("power", the paper's z = a (rho - h)^n in polar coordinates, by
+default; "revolution", the same surface for a ball in (x, y); "paraboloid", z = (a x^2 + b y^2)/2;
+"grid", a height map `file`: an NPZ with arrays x, y, z or a CSV of x, y, z rows), a, h, n, b,
+file; [sphere] k, m, g, mu_static, rolling_resistance, radius (not for "power"); [drag] coeffs;
+[initial] rho, rhodot, phi, phidot ("power") or x, xdot, y, ydot (the others); [run] t1,
+num_points, rtol, atol, max_steps; [sweep] store, chunk_size, num_points, resume and
+[sweep.axes] (name = [values] or {start, stop, num}); [fit] kind ("orbit" or "trajectory"),
+params, fit_y0, steps, method, [fit.target] semi_major_axis, eccentricity, GM, periapsis_angle
+(orbit) or data (trajectory: a CSV of t, x, y[, z], relative to the config file). Any unknown key, wrong type or invalid value raises ConfigError naming the
 file, the key and what is allowed.
 """
 
@@ -47,18 +50,28 @@ def _axis(v):
     return _numbers(v) and len(v) > 0
 
 
+SURFACE_KINDS = ("power", "revolution", "paraboloid", "grid")
+SURFACE_KEYS = {"power": "ahn", "revolution": "ahn", "paraboloid": "ab", "grid": ("file",)}
 NUMBER = (_number, "a finite number")
 POSITIVE = (lambda v: _number(v) and v > 0, "a finite number > 0")
 NONNEGATIVE = (lambda v: _number(v) and v >= 0, "a finite number >= 0")
 COUNT = (_positive_int, "an integer >= 1")
 SCHEMA = {
-    "surface": {"a": NUMBER, "h": NUMBER, "n": NUMBER},
+    "surface": {
+        "kind": (lambda v: v in SURFACE_KINDS, " or ".join(f'"{k}"' for k in SURFACE_KINDS)),
+        "a": NUMBER,
+        "h": NUMBER,
+        "n": NUMBER,
+        "b": NUMBER,
+        "file": (lambda v: isinstance(v, str) and v != "", "an NPZ or CSV path (string)"),
+    },
     "sphere": {
         "k": (lambda v: _number(v) and -1 < v, "a number > -1 (a sphere: 0 <= k <= 2/3)"),
         "m": POSITIVE,
         "g": NONNEGATIVE,
         "mu_static": NONNEGATIVE,
         "rolling_resistance": NONNEGATIVE,
+        "radius": NONNEGATIVE,
     },
     "drag": {
         "coeffs": (
@@ -66,7 +79,13 @@ SCHEMA = {
             "a list of finite numbers >= 0",
         )
     },
-    "initial": {"rho": POSITIVE, "rhodot": NUMBER, "phi": NUMBER, "phidot": NUMBER},
+    "initial": {
+        "rho": POSITIVE,
+        "rhodot": NUMBER,
+        "phi": NUMBER,
+        "phidot": NUMBER,
+        **{name: NUMBER for name in ("x", "xdot", "y", "ydot")},
+    },
     "run": {
         "t1": POSITIVE,
         "num_points": (lambda v: _positive_int(v) and v >= 2, "an integer >= 2"),
@@ -102,7 +121,8 @@ SCHEMA = {
         ),
     },
 }
-REQUIRED = {"surface": ("a",), "initial": ("rho", "phidot")}
+REQUIRED = {"power": ("surface.a", "initial.rho", "initial.phidot"), "grid": ("surface.file",)}
+REQUIRED["revolution"] = ("surface.a",)
 
 
 def load(path: str | pathlib.Path) -> dict:
@@ -126,36 +146,105 @@ def load(path: str | pathlib.Path) -> dict:
             check, allowed = SCHEMA[section][key]
             if not check(value):
                 raise ConfigError(f"{path}: {section}.{key} = {value!r} must be {allowed}")
-    for section, keys in REQUIRED.items():
-        for key in keys:
-            if key not in data.get(section, {}):
-                raise ConfigError(f"{path}: missing {section}.{key}")
+    kind = data.get("surface", {}).get("kind", "power")
+    for name in REQUIRED.get(kind, ()):
+        section, key = name.split(".")
+        if key not in data.get(section, {}):
+            raise ConfigError(f"{path}: missing {name} (for [surface] kind = {kind!r})")
+    _check_kind(path, data, kind)
     data["_path"] = path
     return data
 
 
+def _check_kind(path, data: dict, kind: str) -> None:
+    """The keys that only some surface kinds take."""
+    allowed = set(SURFACE_KEYS[kind]) | {"kind"}
+    for key in data.get("surface", {}):
+        if key not in allowed:
+            raise ConfigError(
+                f"{path}: surface.{key} does not apply to [surface] kind = {kind!r}; it takes "
+                f"{', '.join(sorted(allowed - {'kind'}))}"
+            )
+    polar = kind == "power"
+    if polar and "radius" in data.get("sphere", {}):
+        raise ConfigError(
+            f'{path}: sphere.radius needs a ball model: set [surface] kind = "revolution" '
+            '(the "power" kind is the paper\'s point contact)'
+        )
+    names = ("rho", "rhodot", "phi", "phidot") if polar else ("x", "xdot", "y", "ydot")
+    for key in data.get("initial", {}):
+        if key not in names:
+            raise ConfigError(
+                f"{path}: initial.{key} does not apply to [surface] kind = {kind!r}; its state "
+                f"is {', '.join(names)}"
+            )
+
+
+def _surface(config: dict, kind: str):
+    from ._grid_surface import GridSurface
+    from ._height_field import Paraboloid, Revolution
+    from ._surface import PowerSurface
+
+    table = {k: v for k, v in config.get("surface", {}).items() if k != "kind"}
+    if kind == "power":
+        return PowerSurface(**table)
+    if kind == "revolution":
+        return Revolution(PowerSurface(**table))
+    if kind == "paraboloid":
+        return Paraboloid(**table)
+    return GridSurface(*load_height_map(config, table["file"]))
+
+
+def load_height_map(config: dict, name: str):
+    """(x, y, z) of a height map, relative to the config file: an NPZ with arrays x (Nx,), y
+    (Ny,), z (Nx, Ny) (no pickles), or a CSV of rows x, y, z covering a rectilinear grid."""
+    import numpy as np
+
+    path = (config["_path"].parent / name).resolve()
+    where = f"{config['_path']}: surface.file {name}"
+    try:
+        if path.suffix == ".npz":
+            with np.load(path, allow_pickle=False) as data:
+                return tuple(np.asarray(data[key], dtype=float) for key in ("x", "y", "z"))
+        rows = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+    except KeyError as error:
+        raise ConfigError(f"{where}: needs arrays x, y and z, missing {error}") from None
+    except (OSError, ValueError) as error:
+        raise ConfigError(f"{where}: {error}") from None
+    if rows.shape[1] != 3:
+        raise ConfigError(f"{where}: a CSV height map needs three columns x, y, z")
+    x, y = np.unique(rows[:, 0]), np.unique(rows[:, 1])
+    if x.size * y.size != len(rows):
+        raise ConfigError(f"{where}: the rows do not cover a rectilinear grid of x and y once")
+    z = np.full((x.size, y.size), np.nan)
+    z[np.searchsorted(x, rows[:, 0]), np.searchsorted(y, rows[:, 1])] = rows[:, 2]
+    return x, y, z
+
+
 def model_and_state(config: dict):
-    """The RollingSphere and y0 of a checked configuration (defaults as RollingSphere's)."""
+    """The model and y0 of a checked configuration: a RollingSphere for [surface] kind "power",
+    else a RollingBall (defaults as the models')."""
     import jax.numpy as jnp
 
+    from ._ball import RollingBall
     from ._drag import PowerSeriesDrag
     from ._model import RollingSphere
-    from ._surface import PowerSurface
-    from ._types import STATE_NAMES
 
-    surface = PowerSurface(**config.get("surface", {}))
+    kind = config.get("surface", {}).get("kind", "power")
     drag = config.get("drag", {}).get("coeffs")
     sphere = config.get("sphere", {})
+    cls = RollingSphere if kind == "power" else RollingBall
     try:
-        model = RollingSphere(surface, drag=PowerSeriesDrag(drag) if drag else None, **sphere)
+        surface = _surface(config, kind)
+        model = cls(surface, drag=PowerSeriesDrag(drag) if drag else None, **sphere)
     except ValueError as error:
         raise ConfigError(f"{config['_path']}: {error}") from None
-    initial = config["initial"]
-    y0 = [initial.get(name, 0.0) for name in STATE_NAMES]
+    initial = config.get("initial", {})
+    y0 = [initial.get(name, 0.0) for name in model.state_names]
     if not bool(model.valid_state(jnp.asarray(y0, dtype=float))):
-        raise ConfigError(
-            f"{config['_path']}: initial.rho = {y0[0]} is outside the surface's domain"
-        )
+        pairs = zip(model.state_names[::2], y0[::2], strict=True)
+        where = ", ".join(f"{name} = {value}" for name, value in pairs)
+        raise ConfigError(f"{config['_path']}: initial {where} is outside the surface's domain")
     return model, y0
 
 

@@ -1,7 +1,8 @@
 """The conditions that stop a solve: where the model stops applying, and user events.
 
-Lift-off (N = 0, eq. 62), slip (|f| = mu_s N), the singular centre or the edge of the surface's
-domain, and the user's events, in that order.
+Lift-off (N = 0, eq. 62), slip (|f| = mu_s N), then the model's validity stops (a singular
+point, the edge of the surface's domain, a ball that no longer fits), and the user's events, in
+that order. A model lists its own stops (`AbstractModel.stops`) from the ones defined here.
 
 Each stop is a smooth function of (t, y, model) that is positive while the solve may go on; the
 solve ends where it crosses zero, located by diffrax's event root finding. Its status and a
@@ -13,9 +14,9 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from ._model import RollingSphere
+from ._abstract_model import AbstractModel
 from ._status import Status
-from ._types import Scalar, State
+from ._types import Array, Scalar
 
 MAX_SLOPE = 1e4
 """|f'| at which a solve stops with SINGULAR.
@@ -27,7 +28,7 @@ precision of rho - h in float64 runs out (at |f'| ~ 1e8 on surface 6 the step si
 sample would carry information. For the gravity well z = -GM/(g rho) this is rho = sqrt(GM/g) 1e-3.
 """
 
-Event = Callable[[Scalar, State, RollingSphere], Scalar]
+Event = Callable[[Scalar, Array, AbstractModel], Scalar]
 """A user event `event(t, y, model) -> float`: the solve stops where it changes sign."""
 
 
@@ -39,11 +40,11 @@ class Stop(NamedTuple):
     reason: str
 
 
-def _liftoff(t, y, model: RollingSphere):
+def _liftoff(t, y, model: AbstractModel):
     return model.normal_force(y)
 
 
-def _slip(t, y, model: RollingSphere):
+def _slip(t, y, model: AbstractModel):
     return model.mu_static * model.normal_force(y) - model.friction_force(y)
 
 
@@ -53,17 +54,21 @@ LIFTOFF_STOP = Stop(
 SLIP_STOP = Stop(_slip, Status.SLIP, "the friction k m |a_t| reached mu_static N")
 
 
-def _steepness(t, y, model: RollingSphere):
+def _steepness(t, y, model: AbstractModel):
     # Smooth everywhere, also where the slope is 0 (a log |f'| would be singular there).
-    return 1.0 - (model.surface.slope(y[0]) / MAX_SLOPE) ** 2
+    return 1.0 - (model.steepness(y) / MAX_SLOPE) ** 2
 
 
-def _axis(t, y, model: RollingSphere):
+def _axis(t, y, model: AbstractModel):
     return y[0]
 
 
-def _domain_edge(t, y, model: RollingSphere):
-    return model.surface.domain_margin(y[0])
+def _domain_edge(t, y, model: AbstractModel):
+    return model.domain_margin(y)
+
+
+def _ball_fits(t, y, model):
+    return model.fit_margin(y)
 
 
 DOMAIN_EDGE_STOP = Stop(
@@ -74,41 +79,46 @@ STEEPNESS_STOP = Stop(
     Status.SINGULAR,
     f"the surface's slope passed {MAX_SLOPE:.0e}: the sphere fell into its singular centre",
 )
-VALIDITY_STOPS = (
+POLAR_VALIDITY_STOPS = (
     STEEPNESS_STOP,
     Stop(_axis, Status.SINGULAR, "the sphere reached the symmetry axis rho = 0"),
     DOMAIN_EDGE_STOP,
 )
+FIT_STOP = Stop(
+    _ball_fits,
+    Status.BALL_DOES_NOT_FIT,
+    "the ball's radius reached a principal radius of curvature of the surface, where it would "
+    "touch at two points",
+)
+BALL_VALIDITY_STOPS = (STEEPNESS_STOP, DOMAIN_EDGE_STOP, FIT_STOP)
 EDGE_TOLERANCE = 1e-8
 """A solve whose step size collapses within this distance (relative to rho0) of the domain's
 edge has reached the edge: every step beyond it met the NaN of the undefined surface, so the
 accepted steps close in on the edge geometrically and the event itself never fires."""
 
 
-def contact_stops(model: RollingSphere) -> tuple[Stop, ...]:
+def contact_stops(model: AbstractModel) -> tuple[Stop, ...]:
     """Lift-off always; slip where the model has a mu_static."""
     return (LIFTOFF_STOP,) if model.mu_static is None else (LIFTOFF_STOP, SLIP_STOP)
 
 
-def all_stops(model: RollingSphere, events: Sequence[Event]) -> tuple[Stop, ...]:
-    """The contact and validity stops followed by the user's events (status EVENT)."""
+def all_stops(model: AbstractModel, events: Sequence[Event]) -> tuple[Stop, ...]:
+    """The model's own stops followed by the user's events (status EVENT)."""
     user = tuple(
         Stop(event, Status.EVENT, f"user event {i} changed sign") for i, event in enumerate(events)
     )
-    return contact_stops(model) + VALIDITY_STOPS + user
+    return tuple(model.stops()) + user
 
 
-def initial_status(model: RollingSphere, y0: State) -> tuple[Scalar, Scalar]:
+def initial_status(model: AbstractModel, y0) -> tuple[Scalar, Scalar]:
     """The status of a state before any step, and the index of its stop (-1 for none).
 
-    INVALID_INPUT off the domain or non-finite; LIFTOFF where N < 0 already; SLIP where the
-    friction already exceeds mu_static N; SINGULAR where the slope already exceeds MAX_SLOPE;
-    SUCCESS where the solve may start.
+    INVALID_INPUT off the domain or non-finite; else the status of the first of the model's
+    stops already violated there (LIFTOFF where N < 0, SLIP, SINGULAR where the slope exceeds
+    MAX_SLOPE, ...); SUCCESS where the solve may start.
     """
-    # The first stops of all_stops, so that their indices are the same there.
-    stops = contact_stops(model) + (STEEPNESS_STOP,)
     status, index = jnp.asarray(Status.SUCCESS), jnp.asarray(-1)
-    for i, stop in reversed(list(enumerate(stops))):  # the first violated stop wins
+    for i, stop in reversed(list(enumerate(model.stops()))):  # the first violated stop wins
         violated = stop.condition(0.0, y0, model) < 0
         status = jnp.where(violated, stop.status, status)
         index = jnp.where(violated, i, index)

@@ -13,47 +13,42 @@ direction, m ((1 + k) a.n + g n_z): it is not the force the surface exerts, and 
 k m a.n. Both are reported; the physical N decides lift-off (N < 0) and slip (|f| > mu_s N).
 """
 
-import warnings
+from typing import ClassVar
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
+from . import _rolling
+from ._abstract_model import AbstractModel, relative_energy_change
+from ._checks import safe_sqrt
 from ._drag import AbstractDrag
-from ._mechanics import euler_lagrange_accelerations
+from ._events import POLAR_VALIDITY_STOPS, contact_stops
 from ._surface import AbstractSurface
 from ._types import Array, ArrayLike, Bool, Coords, Float, Scalar, State
 
-
-def concrete_values(value) -> np.ndarray | None:
-    """The value as a NumPy array, or None while it is being traced."""
-    if isinstance(value, jax.core.Tracer):
-        return None
-    return np.asarray(value)
-
-
-def _check_parameter(name: str, value, allowed: str, ok) -> None:
-    concrete = concrete_values(value)
-    if concrete is None:
-        return
-    concrete = np.atleast_1d(concrete)
-    bad = ~np.isfinite(concrete) | ~np.broadcast_to(ok(concrete), concrete.shape)
-    if np.any(bad):
-        shown = concrete[bad][0]
-        where = f" (one of {int(bad.sum())} bad values out of {concrete.size})" * (bad.size > 1)
-        raise ValueError(
-            f"RollingSphere: {name}={shown}{where} is not allowed; {name} must be {allowed}."
-        )
-
-
-def _safe_sqrt(x: Array) -> Array:
-    """sqrt with a finite gradient at 0 (zero there)."""
-    positive = x > 0
-    return jnp.where(positive, jnp.sqrt(jnp.where(positive, x, 1.0)), 0.0)
+POLAR_OBSERVABLES = {
+    "rho": ("m", "radial coordinate of the contact point"),
+    "rhodot": ("m/s", "radial velocity"),
+    "phi": ("rad", "azimuth"),
+    "phidot": ("rad/s", "angular velocity about the vertical axis"),
+    "x": ("m", "x = rho cos(phi)"),
+    "y": ("m", "y = rho sin(phi)"),
+    "z": ("m", "height on the surface"),
+    "speed": ("m/s", "speed |v|"),
+    "kinetic_energy": ("J", "kinetic energy T, eq. (9)"),
+    "potential_energy": ("J", "potential energy V = m g z, eq. (5)"),
+    "energy": ("J", "total energy E = T + V"),
+    "angular_momentum": ("kg m^2/s", "L_z = m rho^2 phidot, eq. (19)"),
+    "normal_force": ("N", "physical normal force m (a.n + g n_z); < 0 would leave the surface"),
+    "normal_force_paper": ("N", "the paper's Lagrange multiplier, eq. (61)"),
+    "friction_force": ("N", "static friction that rolling requires, k m |a_t|"),
+}
+"""Every sampled quantity of a Trajectory: name -> (units, description). Units are SI for the
+paper's cases; any consistent set of units works."""
 
 
-class RollingSphere(eqx.Module):
+class RollingSphere(AbstractModel):
     """A sphere of mass m and moment of inertia k m r^2 rolling without slipping on a surface.
 
     **Arguments:**
@@ -70,6 +65,8 @@ class RollingSphere(eqx.Module):
       v / sqrt(|v|^2 + v0^2), so that a sphere coming to rest does not chatter (default 1e-3).
     """
 
+    state_names: ClassVar[tuple[str, ...]] = ("rho", "rhodot", "phi", "phidot")
+    observables: ClassVar[dict[str, tuple[str, str]]] = POLAR_OBSERVABLES
     surface: AbstractSurface
     k: Float[Array, "*batch"]
     g: Float[Array, "*batch"]
@@ -108,32 +105,7 @@ class RollingSphere(eqx.Module):
                 f"RollingSphere needs an AbstractSurface such as sj.PowerSurface(a, h, n), got "
                 f"{type(self.surface).__name__}."
             )
-        if self.drag is not None and not isinstance(self.drag, AbstractDrag):
-            raise ValueError("drag must be None or an AbstractDrag such as sj.PowerSeriesDrag.")
-        for name, leaf in (("surface", self.surface), ("drag", self.drag)):
-            for value in jax.tree.leaves(leaf):
-                _check_parameter(f"{name} parameter", value, "finite", lambda v: True)
-        if self.drag is not None:
-            for value in jax.tree.leaves(self.drag):
-                _check_parameter("drag coefficient", value, ">= 0", lambda v: v >= 0)
-        _check_parameter("m", self.m, "> 0", lambda v: v > 0)
-        _check_parameter("g", self.g, ">= 0", lambda v: v >= 0)
-        _check_parameter(
-            "k", self.k, "> -1 (physical spheres have 0 <= k <= 2/3)", lambda v: v > -1
-        )
-        if self.mu_static is not None:
-            _check_parameter("mu_static", self.mu_static, ">= 0", lambda v: v >= 0)
-        if self.rolling_resistance is not None:
-            _check_parameter(
-                "rolling_resistance", self.rolling_resistance, ">= 0", lambda v: v >= 0
-            )
-        _check_parameter("resistance_speed", self.resistance_speed, "> 0", lambda v: v > 0)
-        k = concrete_values(self.k)
-        if k is not None and (np.any(k < 0) or np.any(k > 2 / 3)):
-            warnings.warn(
-                f"k={k} lies outside the physical range 0 <= k <= 2/3 of a sphere's inertia.",
-                stacklevel=3,
-            )
+        _rolling.check_rolling_parameters(self, "RollingSphere")
 
     # -- the Lagrangian and its ingredients, in generalized coordinates q = (rho, phi) ------------
 
@@ -143,37 +115,18 @@ class RollingSphere(eqx.Module):
         slope = self.surface.slope(rho)
         return (1 + slope**2) * rhodot**2 + rho**2 * phidot**2
 
+    def centre(self, q: Coords) -> Float[Array, "3"]:
+        """The sphere's centre (x, y, z) = (rho cos phi, rho sin phi, f(rho)), eqs. (3)-(4)."""
+        rho, phi = q[0], q[1]
+        return jnp.stack([rho * jnp.cos(phi), rho * jnp.sin(phi), self.surface.height(rho)])
+
     def lagrangian(self, q: Coords, qdot: Coords) -> Scalar:
         """L = m (1 + k) |v|^2 / 2 - m g f(rho), eq. (13)."""
-        kinetic = 0.5 * self.m * (1 + self.k) * self.speed_squared(q, qdot)
-        return kinetic - self.m * self.g * self.surface.height(q[0])
-
-    def damping(self, q: Coords, qdot: Coords) -> Scalar | None:
-        """|F| / |v| of all dissipative forces (drag and rolling resistance); None without any."""
-        if self.drag is None and self.rolling_resistance is None:
-            return None
-        speed_squared = self.speed_squared(q, qdot)
-        total = jnp.zeros_like(speed_squared)
-        if self.drag is not None:
-            total = total + self.drag.damping(_safe_sqrt(speed_squared))
-        if self.rolling_resistance is not None:
-            normal = self._normal_force(q, qdot)
-            regularised = jnp.sqrt(speed_squared + self.resistance_speed**2)
-            total = total + self.rolling_resistance * normal / regularised
-        return total
-
-    def generalized_force(self, q: Coords, qdot: Coords) -> Coords | None:
-        """Q = -(|F| / |v|) d(|v|^2 / 2)/d(qdot), eqs. (46)-(48); None without dissipation."""
-        damping = self.damping(q, qdot)
-        if damping is None:
-            return None
-        half_speed_squared = jax.grad(lambda v: 0.5 * self.speed_squared(q, v))
-        return -damping * half_speed_squared(qdot)
+        return _rolling.lagrangian(self, q, qdot)
 
     def accelerations(self, q: Coords, qdot: Coords) -> Coords:
         """(rhoddot, phiddot) from the Euler–Lagrange equations (eqs. 21-22, 50-51) by autodiff."""
-        force = self.generalized_force(q, qdot)
-        return euler_lagrange_accelerations(self.lagrangian, q, qdot, force)
+        return _rolling.accelerations(self, q, qdot)
 
     def vector_field(self, t: Scalar, y: State, args=None) -> State:
         """dy/dt for y = (rho, rhodot, phi, phidot), the diffrax signature.
@@ -184,34 +137,22 @@ class RollingSphere(eqx.Module):
         return _vector_field(self, y)
 
     def _vector_field(self, y: State) -> State:
-        q, qdot = y[0::2], y[1::2]
-        qddot = self.accelerations(q, qdot)
-        field = jnp.stack([qdot[0], qddot[0], qdot[1], qddot[1]])
-        return jnp.where(self.surface.in_domain(q[0]), field, jnp.nan)
+        return _rolling.interleaved_field(self, y, self.surface.in_domain(y[0]))
 
     # -- the embedding in space and the contact forces -------------------------------------------
 
-    def position(self, q: Coords) -> Float[Array, "3"]:
+    def position(self, y: State) -> Float[Array, "3"]:
         """The sphere's centre (x, y, z) = (rho cos phi, rho sin phi, f(rho)), eqs. (3)-(4)."""
-        rho, phi = q[0], q[1]
-        return jnp.stack([rho * jnp.cos(phi), rho * jnp.sin(phi), self.surface.height(rho)])
+        return self.centre(y[0::2])
 
-    def unit_normal(self, q: Coords) -> Float[Array, "3"]:
+    def unit_normal(self, y: State) -> Float[Array, "3"]:
         """The upward unit normal (-f' cos phi, -f' sin phi, 1) / sqrt(1 + f'^2)."""
-        slope = self.surface.slope(q[0])
-        return jnp.stack([-slope * jnp.cos(q[1]), -slope * jnp.sin(q[1]), 1.0]) / jnp.sqrt(
+        slope, phi = self.surface.slope(y[0]), y[2]
+        return jnp.stack([-slope * jnp.cos(phi), -slope * jnp.sin(phi), 1.0]) / jnp.sqrt(
             1 + slope**2
         )
 
-    def _curvature_acceleration(self, q: Coords, qdot: Coords) -> Float[Array, "3"]:
-        """The part (dJ/dt) qdot of the acceleration a = J qddot + (dJ/dt) qdot, by two jvps."""
-
-        def velocity(coords):
-            return jax.jvp(self.position, (coords,), (qdot,))[1]
-
-        return jax.jvp(velocity, (q,), (qdot,))[1]
-
-    def _normal_parts(self, q: Coords, qdot: Coords) -> tuple[Scalar, Scalar]:
+    def normal_parts(self, q: Coords, qdot: Coords) -> tuple[Scalar, Scalar]:
         """(a.n, n_z). J qddot is tangent, so a.n is the surface's second fundamental form on the
         velocity, (f'' rhodot^2 + f' rho phidot^2) / sqrt(1 + f'^2): velocity and curvature only.
         """
@@ -220,50 +161,36 @@ class RollingSphere(eqx.Module):
         root = jnp.sqrt(1 + slope**2)
         return (curvature * rhodot**2 + slope * rho * phidot**2) / root, 1 / root
 
-    def _normal_force(self, q: Coords, qdot: Coords) -> Scalar:
-        a_normal, normal_z = self._normal_parts(q, qdot)
-        return self.m * (a_normal + self.g * normal_z)
-
     def acceleration(self, y: State) -> Float[Array, "3"]:
         """The acceleration of the centre in space, a = J qddot + (dJ/dt) qdot."""
-        q, qdot = y[0::2], y[1::2]
-        qddot = self.accelerations(q, qdot)
-        tangent = jax.jvp(self.position, (q,), (qddot,))[1]
-        return tangent + self._curvature_acceleration(q, qdot)
+        return _rolling.acceleration(self, y)
 
     def normal_force(self, y: State) -> Scalar:
         """The physical normal force N = m (a.n + g n_z); negative means the sphere would leave."""
-        return self._normal_force(y[0::2], y[1::2])
+        return _rolling.normal_force(self, y[0::2], y[1::2])
 
     def normal_force_paper(self, y: State) -> Scalar:
         """The paper's eq. (61), through the identity m ((1 + k) a.n + g n_z) (finite at f' = 0)."""
-        a_normal, normal_z = self._normal_parts(y[0::2], y[1::2])
+        a_normal, normal_z = self.normal_parts(y[0::2], y[1::2])
         return self.m * ((1 + self.k) * a_normal + self.g * normal_z)
 
     def friction_force(self, y: State) -> Scalar:
         """|f| = k m |a_t|, the static friction that rolling without slipping requires."""
-        accel = self.acceleration(y)
-        normal = self.unit_normal(y[0::2])
-        tangential = accel - (accel @ normal) * normal
-        return self.k * self.m * _safe_sqrt(tangential @ tangential)
+        return _rolling.friction_force(self, y)
 
     # -- observables of a state y = (rho, rhodot, phi, phidot) ------------------------------------
 
     def speed(self, y: State) -> Scalar:
         """|v|, the speed of the sphere's centre."""
-        return _safe_sqrt(self.speed_squared(y[0::2], y[1::2]))
+        return safe_sqrt(self.speed_squared(y[0::2], y[1::2]))
 
     def kinetic_energy(self, y: State) -> Scalar:
         """T = m (1 + k) |v|^2 / 2, eq. (9), translation plus rolling."""
-        return 0.5 * self.m * (1 + self.k) * self.speed_squared(y[0::2], y[1::2])
+        return _rolling.kinetic_energy(self, y)
 
     def potential_energy(self, y: State) -> Scalar:
         """V = m g f(rho), eqs. (5) and (12)."""
         return self.m * self.g * self.surface.height(y[0])
-
-    def energy(self, y: State) -> Scalar:
-        """E = T + V, conserved without drag."""
-        return self.kinetic_energy(y) + self.potential_energy(y)
 
     def angular_momentum(self, y: State) -> Scalar:
         """L_z = m rho^2 phidot, eq. (19); conserved without drag (eq. 18)."""
@@ -283,14 +210,39 @@ class RollingSphere(eqx.Module):
         """
         rho, rhodot, phidot = y[0], y[1], y[3]
         length = jnp.where(jnp.abs(rho) > 0, jnp.abs(rho), 1.0)
-        slope = jnp.abs(self.surface.slope(rho))
-        gravity_rate = _safe_sqrt(
-            self.g * jnp.where(jnp.isfinite(slope), slope, 0.0) / ((1 + self.k) * length)
-        )
-        rate = jnp.maximum(jnp.maximum(jnp.abs(phidot), jnp.abs(rhodot) / length), gravity_rate)
-        rate = jnp.where(jnp.isfinite(rate) & (rate > 0), rate, 1.0)
+        slope = self.surface.slope(rho)
+        rate = _rolling.rate_scale(self, length, jnp.abs(rhodot), slope, phidot)
         scales = jnp.stack([length, length * rate, jnp.ones_like(rate), rate])
         return jax.lax.stop_gradient(jnp.where(jnp.isfinite(scales), scales, 1.0))
+
+    def steepness(self, y: State) -> Scalar:
+        """|f'(rho)|."""
+        return jnp.abs(self.surface.slope(y[0]))
+
+    def domain_margin(self, y: State) -> Scalar:
+        """The surface's margin at rho (`AbstractSurface.domain_margin`)."""
+        return self.surface.domain_margin(y[0])
+
+    def stops(self) -> tuple:
+        """Lift-off (and slip with mu_static), then the singular centre, the axis, the edge."""
+        return contact_stops(self) + POLAR_VALIDITY_STOPS
+
+    def prepared(self) -> "RollingSphere":
+        """Itself: nothing to precompute."""
+        return self
+
+    def summaries(self, y0: State, states: Float[Array, "T 4"]) -> dict[str, Scalar]:
+        """rho_min, rho_max, z_min and the relative energy change (`relative_energy_change`)."""
+        heights = jax.vmap(self.surface.height)(states[:, 0])
+        return {
+            "rho_min": jnp.nanmin(states[:, 0]),
+            "rho_max": jnp.nanmax(states[:, 0]),
+            "z_min": jnp.nanmin(heights),
+            "energy_drift": relative_energy_change(self, y0, states),
+        }
+
+    def summary_units(self) -> dict[str, str]:
+        return {"rho_min": "m", "rho_max": "m", "z_min": "m", "energy_drift": "1 (of T0 + |V0|)"}
 
 
 # Traced once per model structure and reused at every call site of a solve (each Runge–Kutta

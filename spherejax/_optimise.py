@@ -19,9 +19,8 @@ import optax
 import optimistix as optx
 from tqdm.auto import tqdm
 
-from ._model import RollingSphere
+from ._abstract_model import AbstractModel
 from ._params import get_parameter, with_parameters
-from ._types import STATE_NAMES
 
 K_RANGE = (0.0, 2.0 / 3.0)
 _POSITIVE_ROOTS = ("m", "g", "mu_static", "rolling_resistance", "resistance_speed", "drag")
@@ -39,7 +38,7 @@ def _kind(path: str) -> str:
 class Parametrisation:
     """Maps between the fitted model and initial state and one unconstrained vector u."""
 
-    model: RollingSphere
+    model: AbstractModel
     y0: jax.Array
     paths: tuple[str, ...]
     state_names: tuple[str, ...]
@@ -49,8 +48,8 @@ class Parametrisation:
     def build(cls, model, y0, paths: Sequence[str], state_names: Sequence[str]):
         y0 = jnp.asarray(y0, dtype=float)
         for name in state_names:
-            if name not in STATE_NAMES:
-                raise ValueError(f"fit_y0 names must be among {STATE_NAMES}, got {name!r}.")
+            if name not in model.state_names:
+                raise ValueError(f"fit_y0 names must be among {model.state_names}, got {name!r}.")
         scales = {}
         for path in paths:
             value = np.asarray(get_parameter(model, path))
@@ -64,7 +63,7 @@ class Parametrisation:
             scales[path] = np.where(np.abs(value) > 0, np.abs(value), 1.0)
         natural = np.asarray(model.natural_scales(y0))
         for name in state_names:
-            scales[name] = natural[STATE_NAMES.index(name)]
+            scales[name] = natural[model.state_names.index(name)]
         return cls(model, y0, tuple(paths), tuple(state_names), scales)
 
     def _forward(self, kind: str, u, scale):
@@ -87,22 +86,21 @@ class Parametrisation:
             p: self._inverse(_kind(p), get_parameter(self.model, p), self.scales[p])
             for p in self.paths
         }
-        edge = self.model.surface.inner_edge()
         for name in self.state_names:
-            value = self.y0[STATE_NAMES.index(name)]
-            if name == "rho":
-                u[name] = jnp.log(value - edge)
+            value = self.y0[self.model.state_names.index(name)]
+            if name == "rho":  # the polar model's radius stays beyond the surface's inner edge
+                u[name] = jnp.log(value - self.model.surface.inner_edge())
             else:
                 u[name] = self._inverse("linear", value, self.scales[name])
         return u
 
-    def unpack(self, u: dict) -> tuple[RollingSphere, jax.Array]:
+    def unpack(self, u: dict) -> tuple[AbstractModel, jax.Array]:
         """The model and initial state that u stands for."""
         values = {p: self._forward(_kind(p), u[p], self.scales[p]) for p in self.paths}
         model = with_parameters(self.model, values)
         y0 = self.y0
         for name in self.state_names:
-            i = STATE_NAMES.index(name)
+            i = self.model.state_names.index(name)
             if name == "rho":
                 value = model.surface.inner_edge() + jnp.exp(u[name])
             else:
@@ -114,7 +112,7 @@ class Parametrisation:
         """The fitted values in the user's parameters: {path or state name: value}."""
         model, y0 = self.unpack(u)
         values = {p: get_parameter(model, p) for p in self.paths}
-        values.update({n: y0[STATE_NAMES.index(n)] for n in self.state_names})
+        values.update({n: y0[self.model.state_names.index(n)] for n in self.state_names})
         return values
 
 

@@ -10,14 +10,14 @@ from collections.abc import Mapping
 import equinox as eqx
 import jax.numpy as jnp
 
-from ._model import RollingSphere
+from ._abstract_model import AbstractModel
 from ._types import Array, ArrayLike
 
 
 def parameter_paths(model: eqx.Module) -> tuple[str, ...]:
     """Every array parameter of the model as a dotted path, e.g. ("surface.a", ..., "k", "g").
 
-    **Arguments:** `model`, a `RollingSphere` (or any equinox module).
+    **Arguments:** `model`, an `AbstractModel` (or any equinox module).
 
     **Returns:** the paths in field order; static fields and None are left out.
     """
@@ -81,7 +81,7 @@ def _run_checks(module: eqx.Module) -> None:
             check(module)
 
 
-def check_parameters(model: RollingSphere, values: Mapping[str, ArrayLike]) -> None:
+def check_parameters(model: AbstractModel, values: Mapping[str, ArrayLike]) -> None:
     """Raise ValueError unless every value (of any shape) is allowed at its path.
 
     The checks are the constructors' own (`__check_init__` of the model, surface and drag),

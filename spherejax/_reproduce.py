@@ -11,8 +11,9 @@ import time
 import numpy as np
 
 from . import cases, plot
+from ._abstract_model import relative_energy_change
 from ._integrate import simulate_to_end
-from ._trajectory import Trajectory, relative_energy_change
+from ._trajectory import Trajectory
 
 # Verdicts of docs/paper-audit.md, where the equations and the paper's text or figures differ.
 VERDICTS = {

@@ -15,6 +15,7 @@ class Status(enum.IntEnum):
     EVENT = 6
     INVALID_INPUT = 7
     EVENT_NOT_LOCATED = 8
+    BALL_DOES_NOT_FIT = 9
 
     @property
     def message(self) -> str:
@@ -51,6 +52,11 @@ _MESSAGES = {
         "A stop condition changed sign within the last step, but the root finder did not "
         "locate where; t_end and the state are the root finder's last estimate."
     ),
+    Status.BALL_DOES_NOT_FIT: (
+        "The ball no longer fits the surface: its radius reached the radius of curvature of a "
+        "concave part, so it would touch at two points and single-contact rolling no longer "
+        "applies after t_end. Use a smaller radius or a gentler surface."
+    ),
 }
 
 STATUS_ATTRS = {
@@ -68,6 +74,7 @@ OUTCOME_WORDS = {
     Status.SLIP: "slips",
     Status.SINGULAR: "falls in",
     Status.EVENT: "stopped by an event",
+    Status.BALL_DOES_NOT_FIT: "no longer fits",
     Status.INVALID_INPUT: "invalid input",
 } | {status: "solver gave up" for status in NUMERICAL_FAILURES}
 """What a stop means physically, in words, for titles and sweep summaries (SUCCESS has none:

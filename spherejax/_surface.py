@@ -1,7 +1,7 @@
 """Axisymmetric surfaces z = f(rho): the paper's power law (eq. 3), sums of powers, user profiles.
 
-Each surface gives only its height; slope and curvature come from autodiff, so a new profile needs
-one function. Heights off the surface's domain are NaN, and `in_domain` says where that is.
+Each surface gives its height and its domain; slope and curvature come from autodiff. Heights off
+the surface's domain are NaN, and `in_domain` says where that is.
 """
 
 import abc
@@ -100,11 +100,30 @@ def power_domain(rho: ArrayLike, h: ArrayLike, n: ArrayLike) -> Bool[Array, "...
 
 
 class AbstractSurface(eqx.Module):
-    """An axisymmetric surface z = f(rho); subclasses implement `height`."""
+    """An axisymmetric surface z = f(rho): a height, its domain and the domain's edge."""
 
     @abc.abstractmethod
     def height(self, rho: Scalar) -> Scalar:
         """The height f(rho) at a scalar radius."""
+
+    @abc.abstractmethod
+    def in_domain(self, rho: Scalar) -> Bool[Array, ""]:
+        """Whether the surface is defined, with a finite slope, at a scalar radius."""
+
+    @abc.abstractmethod
+    def inner_edge(self) -> Scalar:
+        """The smallest radius the sphere can reach: the axis (0) unless the surface ends before.
+
+        Orbit analysis treats reaching it as falling in.
+        """
+
+    @abc.abstractmethod
+    def domain_margin(self, rho: Scalar) -> Scalar:
+        """A smooth function that is positive inside the domain and crosses zero at its edge.
+
+        The simulator stops with SINGULAR where it reaches zero; 1 where the surface knows no
+        edge (a solve that leaves the domain regardless is stopped by the vector field's NaN).
+        """
 
     def slope(self, rho: Scalar) -> Scalar:
         """f'(rho), by autodiff."""
@@ -113,26 +132,6 @@ class AbstractSurface(eqx.Module):
     def curvature(self, rho: Scalar) -> Scalar:
         """f''(rho), by autodiff."""
         return jax.grad(self.slope)(rho)
-
-    def in_domain(self, rho: Scalar) -> Bool[Array, ""]:
-        """Whether the surface is defined, with a finite slope, at a scalar radius."""
-        return jnp.isfinite(self.height(rho)) & jnp.isfinite(self.slope(rho))
-
-    def inner_edge(self) -> Scalar:
-        """The smallest radius the sphere can reach: the axis (0) unless the surface ends before.
-
-        Orbit analysis treats reaching it as falling in.
-        """
-        return jnp.asarray(0.0)
-
-    def domain_margin(self, rho: Scalar) -> Scalar:
-        """A smooth function that is positive inside the domain and crosses zero at its edge.
-
-        The simulator stops with SINGULAR where it reaches zero. The default knows no edge (1);
-        a solve that leaves the domain regardless is stopped by the vector field's NaN.
-        """
-        del rho
-        return jnp.asarray(1.0)
 
 
 class PowerSurface(AbstractSurface):
@@ -245,7 +244,16 @@ class FunctionSurface(AbstractSurface):
         return self.fn(rho, self.params)
 
     def in_domain(self, rho: Scalar) -> Bool[Array, ""]:
-        finite = super().in_domain(rho)
+        finite = jnp.isfinite(self.height(rho)) & jnp.isfinite(self.slope(rho))
         if self.domain is None:
             return finite
         return finite & jnp.asarray(self.domain(rho, self.params), dtype=bool)
+
+    def inner_edge(self) -> Scalar:
+        """0: a user profile is taken to reach the axis (its domain may say otherwise)."""
+        return jnp.asarray(0.0)
+
+    def domain_margin(self, rho: Scalar) -> Scalar:
+        """1: no known edge; leaving `domain` is stopped by the vector field's NaN."""
+        del rho
+        return jnp.asarray(1.0)

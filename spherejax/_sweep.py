@@ -7,13 +7,10 @@ store as whole zarr chunks and only then marked done, so a sweep killed at any m
 recomputing exactly the chunks not yet marked.
 """
 
-import hashlib
 import math
-import re
 import sys
 from collections.abc import Mapping
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -22,12 +19,12 @@ from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm.auto import tqdm
 
-from ._integrate import DEFAULT_MAX_STEPS, _check_tolerances, _initial_statuses, _solve_batch
-from ._model import RollingSphere
+from ._abstract_model import AbstractModel
+from ._fingerprint import fingerprint
 from ._params import check_parameters, get_parameter, with_parameters
+from ._solve import DEFAULT_MAX_STEPS, SolveOptions, initial_statuses, solve_batch
 from ._status import Status
 from ._sweep_store import SweepResult, SweepStore
-from ._trajectory import relative_energy_change
 from ._types import STATE_NAMES, ArrayLike
 
 FORMAT_VERSION = 3
@@ -35,84 +32,69 @@ FORMAT_VERSION = 3
 
 
 def sweep_grid(
-    y0: ArrayLike, axes: Mapping[str, ArrayLike]
+    y0: ArrayLike, axes: Mapping[str, ArrayLike], *, model: AbstractModel | None = None
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The Cartesian product of value axes, as inputs for `sweep`.
 
     **Arguments:**
-    - `y0`: the base state (rho, rhodot, phi, phidot).
+    - `y0`: the base state.
     - `axes`: name -> 1-D values; a name is a state component ("rho", "rhodot", "phi",
-      "phidot") or a scalar model parameter path ("surface.a", "k", ...). The first axis varies
-      slowest (`numpy.meshgrid(..., indexing="ij")`), so results reshape to the axes' lengths.
+      "phidot" of a `RollingSphere`) or a scalar model parameter path ("surface.a", "k", ...).
+      The first axis varies slowest (`numpy.meshgrid(..., indexing="ij")`), so results reshape
+      to the axes' lengths.
+    - `model`: the model whose `state_names` name the state components; None for a
+      `RollingSphere`.
 
-    **Returns:** `(y0s, params)`: the (N, 4) initial states and the per-row parameter values.
+    **Returns:** `(y0s, params)`: the (N, d) initial states and the per-row parameter values.
     """
+    names = STATE_NAMES if model is None else model.state_names
     base = np.asarray(y0, dtype=float)
-    if base.shape != (4,):
-        raise ValueError(f"y0 must have shape (4,), got {base.shape}.")
+    if base.shape != (len(names),):
+        raise ValueError(f"y0 must have shape ({len(names)},), got {base.shape}.")
     values = [np.asarray(v, dtype=float).ravel() for v in axes.values()]
     columns = [c.ravel() for c in np.meshgrid(*values, indexing="ij")] if values else []
     size = columns[0].size if columns else 1
     y0s, params = np.tile(base, (size, 1)), {}
     for name, column in zip(axes, columns, strict=True):
-        if name in STATE_NAMES:
-            y0s[:, STATE_NAMES.index(name)] = column
+        if name in names:
+            y0s[:, names.index(name)] = column
         else:
             params[name] = column
     return y0s, params
 
 
-def _summarise(model, p, y0, samples, y_end):
-    """rho_min, rho_max, z_min and the relative energy change over samples and end state."""
-    m = with_parameters(model, p)
-    states = jnp.concatenate([samples, y_end[None]])
-    heights = jax.vmap(m.surface.height)(states[:, 0])
-    drift = relative_energy_change(m, y0, states)
-    return jnp.nanmin(states[:, 0]), jnp.nanmax(states[:, 0]), jnp.nanmin(heights), drift
-
-
 @eqx.filter_jit
-def _sweep_chunk(model, params, y0s, ts, t0, t1, rtol, atol, max_steps, trajectories):
-    """The summaries of one chunk, and its samples as "ys" only when `trajectories`."""
-    initial, index = _initial_statuses(model, params, y0s)
-    samples, status, t_end, steps, y_end, _ = _solve_batch(
-        model, params, y0s, initial, index, ts, t0, t1, rtol, atol, max_steps, (),
-        diffrax.RecursiveCheckpointAdjoint(),
-    )  # fmt: skip
-    rho_min, rho_max, z_min, drift = jax.vmap(lambda *a: _summarise(model, *a))(
-        params, y0s, samples, y_end
+def _sweep_chunk(model, params, y0s, ts, t0, t1, options, trajectories):
+    """The summaries of one chunk (the model's own, `AbstractModel.summaries`, after status,
+    t_end, final and num_steps), and its samples as "ys" only when `trajectories`."""
+    initial, index = initial_statuses(model, params, y0s)
+    samples, status, t_end, steps, y_end, _ = solve_batch(
+        model, params, y0s, initial, index, ts, t0, t1, options, ()
     )
+
+    def summarise(p, y0, states, end):
+        m = with_parameters(model, p).prepared()
+        return m.summaries(y0, jnp.concatenate([states, end[None]]))
+
     out = {
         "status": status.astype(jnp.int8),
         "t_end": t_end,
         "final": y_end,
-        "rho_min": rho_min,
-        "rho_max": rho_max,
-        "z_min": z_min,
-        "energy_drift": drift,
         "num_steps": steps.astype(jnp.int64),
     }
+    out |= jax.vmap(summarise)(params, y0s, samples, y_end)
     return dict(out, ys=samples) if trajectories else out
 
 
-def _fingerprint(model, y0s, params, settings) -> str:
-    """A hash of every input that determines the result, so a store resumes only its own sweep."""
-    digest = hashlib.sha256()
-    leaves, treedef = jax.tree.flatten(model)
-    # Static callables (a FunctionSurface) print with their address; the name is what is kept.
-    digest.update(re.sub(r" at 0x[0-9a-fA-F]+", "", str(treedef)).encode())
-    for array in (*leaves, y0s, *(params[path] for path in sorted(params))):
-        digest.update(np.ascontiguousarray(np.asarray(array, dtype=float)).tobytes())
-    digest.update(repr((sorted(params), settings)).encode())
-    return digest.hexdigest()
-
-
 def _check_inputs(model, y0s, params) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    if not isinstance(model, RollingSphere):
-        raise ValueError(f"sweep needs a RollingSphere, got {type(model).__name__}.")
+    if not isinstance(model, AbstractModel):
+        raise ValueError(
+            f"sweep needs a model such as sj.RollingSphere, got {type(model).__name__}."
+        )
     y0s = np.asarray(y0s, dtype=float)
-    if y0s.ndim != 2 or y0s.shape[1] != 4 or y0s.shape[0] == 0:
-        raise ValueError(f"y0s must have shape (N, 4) with N >= 1, got {y0s.shape}.")
+    dim = len(model.state_names)
+    if y0s.ndim != 2 or y0s.shape[1] != dim or y0s.shape[0] == 0:
+        raise ValueError(f"y0s must have shape (N, {dim}) with N >= 1, got {y0s.shape}.")
     checked = {}
     for path, values in dict(params or {}).items():
         values = np.asarray(values, dtype=float)
@@ -137,7 +119,7 @@ def _run_chunk(model, y0s, params, rows, padded, sharding, solve_args) -> dict[s
 
 
 def sweep(
-    model: RollingSphere,
+    model: AbstractModel,
     y0s: ArrayLike,
     t1: float,
     *,
@@ -156,23 +138,24 @@ def sweep(
     """Solve many initial states (and model parameters) and summarise each trajectory.
 
     **Arguments:**
-    - `model`: a `RollingSphere`; `params` maps parameter paths ("surface.a", "k",
-      "drag.coeffs", ...) to one value per row of `y0s` (see `sweep_grid`).
-    - `y0s`: (N, 4) initial states in the paper's order; `t0`, `t1`: the time span.
+    - `model`: an `AbstractModel`; `params` maps parameter paths ("surface.a", "k",
+      "drag.coeffs", "surface.z", ...) to one value per row of `y0s` (see `sweep_grid`).
+    - `y0s`: (N, d) initial states in the order of `model.state_names`; `t0`, `t1`: the span.
     - `store`: a directory for a zarr store, written chunk by chunk; None keeps all in memory.
     - `chunk_size`: rows per compiled solve (bounds memory); the store's chunking along rows.
     - `resume`: continue a store that holds this sweep (an error if it holds another);
       False overwrites it.
     - `progress`: a tqdm progress bar (rate and ETA) when standard error is a terminal.
     - `trajectories`: also keep the samples (N, num_points, 4); for small sweeps.
-    - `num_points`: samples per trajectory; rho_min, rho_max, z_min and the energy change
-      are taken over them and the end state. `rtol`, `atol`, `max_steps`: as in `simulate`.
+    - `num_points`: samples per trajectory; the model's summaries (rho_min, rho_max, z_min and
+      the energy change) are taken over them and the end state. `rtol`, `atol`, `max_steps`:
+      as in `simulate` (`SolveOptions`).
 
     **Returns:** a `SweepResult`. Rows of invalid input get INVALID_INPUT; invalid parameter
     values raise ValueError before any solve.
     """
     y0s, params = _check_inputs(model, y0s, params)
-    _check_tolerances(rtol, atol, jnp.float64 if jax.config.jax_enable_x64 else jnp.float32)
+    options = SolveOptions(rtol, atol, max_steps)
     if int(chunk_size) < 1 or int(num_points) < 2 or not (np.isfinite(t1 - t0) and t1 > t0):
         raise ValueError("sweep needs chunk_size >= 1, num_points >= 2 and finite t1 > t0.")
     ts = np.linspace(t0, t1, int(num_points))
@@ -186,7 +169,10 @@ def sweep(
     writer = None
     if store is not None:
         manifest = dict(settings, size=size, params=sorted(params), model=eqx.tree_pformat(model))
-        manifest["inputs_sha256"] = _fingerprint(model, y0s, params, settings)
+        names = list(model.state_names)
+        units = [model.observables[name][0] for name in names]
+        manifest |= dict(state_names=names, state_units=units, summaries=model.summary_units())
+        manifest["inputs_sha256"] = fingerprint(model, y0s, params, settings, resume=resume)
         if rank == 0:
             writer = SweepStore.open(store, manifest, y0s, params, ts, resume=resume)
         if processes > 1:
@@ -196,7 +182,7 @@ def sweep(
     elif processes > 1:
         raise ValueError("a sweep over several processes needs a store to gather its rows in.")
     done = writer.done() if writer else np.zeros(math.ceil(size / chunk), bool)
-    fields = {} if writer else _empty_fields(size, ts, trajectories)
+    fields = {} if writer else _empty_fields(model, size, ts, trajectories)
     # Each process takes every processes-th pending chunk and splits it over its own devices,
     # so hosts never wait on each other inside a solve.
     mine = np.flatnonzero(~done)[rank::processes]
@@ -205,14 +191,9 @@ def sweep(
     sharding = NamedSharding(Mesh(devices, ("batch",)), PartitionSpec("batch"))
     padded = math.ceil(chunk / devices.size) * devices.size
     solve_args = (
-        jnp.asarray(ts),
-        jnp.asarray(t0, float),
-        jnp.asarray(t1, float),
-        jnp.asarray(rtol, float),
-        jnp.asarray(atol, float),
-        int(max_steps),
+        jnp.asarray(ts), jnp.asarray(t0, float), jnp.asarray(t1, float), options,
         bool(trajectories),
-    )
+    )  # fmt: skip
     row_counts = [min(size, (i + 1) * chunk) - i * chunk for i in range(done.size)]
     bar = tqdm(
         total=sum(row_counts[i] for i in mine), unit="traj", dynamic_ncols=True,
@@ -233,16 +214,21 @@ def sweep(
         multihost_utils.sync_global_devices("spherejax sweep written")
     if writer is not None:
         return SweepResult.load(store)
-    return SweepResult(y0=y0s, params=params, t=ts if trajectories else None, **fields)
+    ys = fields.pop("ys", None)
+    base = {name: fields.pop(name) for name in ("status", "t_end", "final", "num_steps")}
+    t = ts if trajectories else None
+    return SweepResult(y0=y0s, params=params, **base, summaries=fields, t=t, ys=ys)
 
 
-def _empty_fields(size: int, ts: np.ndarray, trajectories: bool) -> dict[str, np.ndarray]:
+def _empty_fields(model, size: int, ts: np.ndarray, trajectories: bool) -> dict[str, np.ndarray]:
+    dim = len(model.state_names)
     fields = {
         "status": np.full(size, Status.INVALID_INPUT, np.int8),
         "num_steps": np.zeros(size, np.int64),
-        "final": np.full((size, 4), np.nan),
+        "final": np.full((size, dim), np.nan),
+        "t_end": np.full(size, np.nan),
     }
-    for name in ("t_end", "rho_min", "rho_max", "z_min", "energy_drift"):
-        fields[name] = np.full(size, np.nan)
-    fields["ys"] = np.full((size, ts.size, 4), np.nan) if trajectories else None
+    fields |= {name: np.full(size, np.nan) for name in model.summary_units()}
+    if trajectories:
+        fields["ys"] = np.full((size, ts.size, dim), np.nan)
     return fields

@@ -2,13 +2,15 @@
 
 A status says how a solve ended; a row that reached t1 (SUCCESS) may be a bound orbit or one
 on its way out. For a frictionless model the orbit's class comes from the effective potential
-(`analysis.classify`, no integration); with dissipation such a row only "reaches t1".
+(`analysis.classify`, no integration, for the axisymmetric `RollingSphere`); otherwise such a
+row only "reaches t1".
 """
 
 import jax
 import numpy as np
 
 from . import analysis
+from ._model import RollingSphere
 from ._params import with_parameters
 from ._status import OUTCOME_WORDS, Status
 
@@ -27,7 +29,7 @@ def conservative(model) -> bool:
 def sweep_outcomes(model, result) -> np.ndarray:
     """One label per row of a `SweepResult` of `model`: the physical stop where the solve
     stopped early, else the orbit's class ("bound", "escapes", "falls in" after t1) for a
-    frictionless model and "reaches t1" with dissipation.
+    frictionless `RollingSphere` and "reaches t1" otherwise.
 
     **Returns:** an array of strings, one per row.
     """
@@ -36,7 +38,7 @@ def sweep_outcomes(model, result) -> np.ndarray:
         [OUTCOME_WORDS.get(Status(int(code)), "reaches t1") for code in status], object
     )
     reached = status == Status.SUCCESS
-    if conservative(model) and reached.any():
+    if isinstance(model, RollingSphere) and conservative(model) and reached.any():
         rows = np.flatnonzero(reached)
         params = {path: values[rows] for path, values in result.params.items()}
         codes = jax.jit(jax.vmap(lambda p, y: analysis.classify(with_parameters(model, p), y)))(

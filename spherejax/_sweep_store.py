@@ -2,13 +2,13 @@
 
 Layout of a store (a zarr v3 group, readable by `xarray.open_zarr(store, consolidated=False)`):
 the inputs `y0` (trajectory, state), `t` (time) and the group `params` (one array per parameter
-path); the summaries `status`, `t_end`, `final`, `rho_min`, `rho_max`, `z_min`,
-`energy_drift`, `num_steps`; `ys` (trajectory, time, state) when trajectories were kept; and
-`done` (one flag per chunk). The group's attribute `spherejax_sweep` is the manifest of inputs.
-For xarray, each swept input is also a root array along `trajectory`, named `rho0`, `rhodot0`,
-`phi0`, `phidot0` for a state component that varies and by its path for a scalar parameter; the
-summaries name them as coordinates (the CF `coordinates` attribute), and every array carries
-its `units`.
+path); the summaries `status`, `t_end`, `final`, `num_steps` and the model's own
+(`AbstractModel.summaries`: `rho_min`, `rho_max`, `z_min`, `energy_drift`); `ys` (trajectory,
+time, state) when trajectories were kept; and `done` (one flag per chunk). The group's attribute
+`spherejax_sweep` is the manifest of inputs. For xarray, each swept input is also a root array
+along `trajectory`, named by the model's state name with 0 (`rho0`, `phidot0`, `x0`) for a state
+component that varies and by its path for a scalar parameter; the summaries name them as
+coordinates (the CF `coordinates` attribute), and every array carries its `units`.
 """
 
 import dataclasses
@@ -20,42 +20,27 @@ import numpy as np
 import zarr
 
 from ._status import STATUS_ATTRS, Status
-from ._trajectory import OBSERVABLES
-from ._types import STATE_NAMES
 
 MANIFEST_KEY = "spherejax_sweep"
-STATE_UNITS = tuple(OBSERVABLES[name][0] for name in STATE_NAMES)
-UNITS = {
-    "t": "s",
-    "t_end": "s",
-    "final": ", ".join(STATE_UNITS) + " (rho, rhodot, phi, phidot)",
-    "y0": ", ".join(STATE_UNITS) + " (rho, rhodot, phi, phidot)",
-    "rho_min": "m",
-    "rho_max": "m",
-    "z_min": "m",
-    "energy_drift": "1 (relative to T0 + |V0|)",
-    "num_steps": "1",
-}
-SUMMARIES = {
+SOLVE_FIELDS = {
     "status": ("int8", ()),
     "t_end": ("float64", ()),
     "final": ("float64", ("state",)),
-    "rho_min": ("float64", ()),
-    "rho_max": ("float64", ()),
-    "z_min": ("float64", ()),
-    "energy_drift": ("float64", ()),
     "num_steps": ("int64", ()),
 }
+"""The fields of every sweep (the model adds its summaries, float64 per trajectory)."""
 
 
 @dataclasses.dataclass(frozen=True)
 class SweepResult:
-    """The summaries of a sweep, one row per initial state (NumPy arrays, paper order).
+    """The summaries of a sweep, one row per initial state (NumPy arrays, the model's order).
 
-    **Fields:** `y0` (N, 4) and `params` (path -> (N, ...)) are the inputs; `status` (sj.Status
-    codes), `t_end` (time reached), `final` (N, 4) (state at t_end), `rho_min`, `rho_max`,
-    `z_min` (over the samples and the end state), `energy_drift` (largest |E - E0| relative to
-    T0 + |V0|), `num_steps`; `t` (T,) and `ys` (N, T, 4) when trajectories were kept.
+    **Fields:** `y0` (N, d) and `params` (path -> (N, ...)) are the inputs; `status` (sj.Status
+    codes), `t_end` (time reached), `final` (N, d) (state at t_end), `num_steps`; `summaries`,
+    the model's own per row (`AbstractModel.summaries`), each also an attribute: for both
+    models `rho_min`, `rho_max` (distance of the contact from the vertical axis), `z_min` (over
+    the samples and the end state) and `energy_drift` (largest |E - E0| relative to
+    T0 + |V0|); `t` (T,) and `ys` (N, T, d) when trajectories were kept.
     """
 
     y0: np.ndarray
@@ -63,13 +48,17 @@ class SweepResult:
     status: np.ndarray
     t_end: np.ndarray
     final: np.ndarray
-    rho_min: np.ndarray
-    rho_max: np.ndarray
-    z_min: np.ndarray
-    energy_drift: np.ndarray
     num_steps: np.ndarray
+    summaries: dict[str, np.ndarray]
     t: np.ndarray | None = None
     ys: np.ndarray | None = None
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        # Only called when normal lookup fails: the model's summaries by name.
+        summaries = self.__dict__.get("summaries", {})
+        if name in summaries:
+            return summaries[name]
+        raise AttributeError(f"a SweepResult has no {name!r}; its summaries are {list(summaries)}.")
 
     def __len__(self) -> int:
         return len(self.status)
@@ -95,6 +84,7 @@ class SweepResult:
     def load(cls, store: str | os.PathLike) -> "SweepResult":
         """Read a finished sweep back from its store (a ValueError if it is unfinished)."""
         group = SweepStore.existing(store, mode="r").group
+        manifest = group.attrs[MANIFEST_KEY]
         done = group["done"][:]
         if not done.all():
             raise ValueError(
@@ -102,18 +92,19 @@ class SweepResult:
                 "run sj.sweep with the same inputs and store (resume=True) to finish it."
             )
         params = {name: array[:] for name, array in group["params"].arrays()}
-        fields = {name: group[name][:] for name in SUMMARIES}
+        fields = {name: group[name][:] for name in SOLVE_FIELDS}
+        summaries = {name: group[name][:] for name in manifest["summaries"]}
         ys = group["ys"][:] if "ys" in group else None
         t = group["t"][:] if ys is not None else None
-        return cls(y0=group["y0"][:], params=params, t=t, ys=ys, **fields)
+        return cls(y0=group["y0"][:], params=params, **fields, summaries=summaries, t=t, ys=ys)
 
 
-def swept_axes(y0s: np.ndarray, params: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+def swept_axes(y0s: np.ndarray, params: dict[str, np.ndarray], state_names) -> dict:
     """The inputs that vary over the rows, by coordinate name: `rho0`, ... for state components,
     the path for scalar parameters (vector parameters such as drag.coeffs stay in `params`)."""
     axes = {
         f"{name}0": y0s[:, i]
-        for i, name in enumerate(STATE_NAMES)
+        for i, name in enumerate(state_names)
         if y0s.shape[0] > 1 and np.ptp(y0s[:, i]) > 0
     }
     return axes | {path: values for path, values in params.items() if values.ndim == 1}
@@ -121,11 +112,13 @@ def swept_axes(y0s: np.ndarray, params: dict[str, np.ndarray]) -> dict[str, np.n
 
 PARAMETER_UNITS = {"surface.a": "m^(1-n)", "surface.h": "m", "surface.n": "1", "k": "1"}
 PARAMETER_UNITS |= {"g": "m/s^2", "m": "kg", "mu_static": "1", "rolling_resistance": "1"}
+PARAMETER_UNITS |= {"radius": "m", "surface.z": "m", "surface.b": "1/m"}
 
 
-def _axis_units(name: str) -> str:
-    if name.endswith("0") and name[:-1] in STATE_NAMES:
-        return STATE_UNITS[STATE_NAMES.index(name[:-1])]
+def _axis_units(name: str, manifest: dict) -> str:
+    names = manifest["state_names"]
+    if name.endswith("0") and name[:-1] in names:
+        return manifest["state_units"][names.index(name[:-1])]
     return PARAMETER_UNITS.get(name, "")
 
 
@@ -187,6 +180,10 @@ class SweepStore:
     def _create_arrays(group, manifest, y0s, params, ts) -> None:
         size, chunk = len(y0s), min(manifest["chunk_size"], len(y0s))
         rows = ("trajectory",)
+        names, dim = manifest["state_names"], len(manifest["state_names"])
+        state = ", ".join(manifest["state_units"]) + f" ({', '.join(names)})"
+        units = {"t": "s", "t_end": "s", "final": state, "y0": state, "num_steps": "1"}
+        units |= manifest["summaries"]
 
         def create(
             g, name, data=None, shape=None, dtype="float64", dims=rows, fill=np.nan, **attrs
@@ -197,29 +194,30 @@ class SweepStore:
                 chunks = (1,)
             array = g.create_array(
                 name, shape=shape, chunks=chunks, dtype=dtype, fill_value=fill,
-                dimension_names=dims, attributes={"units": UNITS.get(name, "1")} | attrs,
+                dimension_names=dims, attributes={"units": units.get(name, "1")} | attrs,
             )  # fmt: skip
             if data is not None:
                 array[...] = data
 
-        axes = swept_axes(y0s, params)
+        axes = swept_axes(y0s, params, names)
         coordinates = {"coordinates": " ".join(axes)} if axes else {}
         create(group, "y0", y0s, dims=(*rows, "state"))
         create(group, "t", ts, dims=("time",))
         for name, values in axes.items():
-            create(group, name, values, units=_axis_units(name))
+            create(group, name, values, units=_axis_units(name, manifest))
         sub = group.create_group("params")
         for path, values in params.items():
             extra = tuple(f"{path}_{i}" for i in range(values.ndim - 1))
             create(sub, path, values, dims=(*rows, *extra))
-        for name, (dtype, dims) in SUMMARIES.items():
+        summaries = {name: ("float64", ()) for name in manifest["summaries"]}
+        for name, (dtype, dims) in (SOLVE_FIELDS | summaries).items():
             fill = -1 if dtype != "float64" else np.nan
-            shape = (size, *(4 for _ in dims))
+            shape = (size, *(dim for _ in dims))
             attrs = coordinates | (STATUS_ATTRS if name == "status" else {})
             create(group, name, shape=shape, dtype=dtype, dims=(*rows, *dims), fill=fill, **attrs)
         if manifest["trajectories"]:
             dims = (*rows, "time", "state")
-            create(group, "ys", shape=(size, len(ts), 4), dims=dims, **coordinates)
+            create(group, "ys", shape=(size, len(ts), dim), dims=dims, **coordinates)
         num_chunks = -(-size // manifest["chunk_size"])
         create(group, "done", shape=(num_chunks,), dtype="bool", dims=("chunk",), fill=False)
 

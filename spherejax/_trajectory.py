@@ -4,139 +4,111 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from ._model import RollingSphere
+from ._abstract_model import AbstractModel, per_state
 from ._status import STATUS_ATTRS, Status
 from ._types import Array, Float, Int
-
-
-def _per_state(method, ys: Array) -> Array:
-    """Apply a model method of one state (4,) -> () to samples of any batch shape (..., 4)."""
-    return jnp.vectorize(method, signature="(4)->()")(ys)
-
-
-def relative_energy_change(model: RollingSphere, y0: Array, states: Array) -> Array:
-    """The largest |E - E0| over states (..., 4), relative to T0 + |V0| at y0.
-
-    Absolute where T0 + |V0| is 0; NaN states are skipped. Without drag it is the integration
-    error, with drag the energy dissipated.
-    """
-    scale = jnp.abs(model.kinetic_energy(y0)) + jnp.abs(model.potential_energy(y0))
-    scale = jnp.where(scale > 0, scale, 1.0)
-    return jnp.nanmax(jnp.abs(_per_state(model.energy, states) - model.energy(y0))) / scale
-
-
-OBSERVABLES = {
-    "rho": ("m", "radial coordinate of the contact point"),
-    "rhodot": ("m/s", "radial velocity"),
-    "phi": ("rad", "azimuth"),
-    "phidot": ("rad/s", "angular velocity about the vertical axis"),
-    "x": ("m", "x = rho cos(phi)"),
-    "y": ("m", "y = rho sin(phi)"),
-    "z": ("m", "height on the surface"),
-    "speed": ("m/s", "speed |v|"),
-    "kinetic_energy": ("J", "kinetic energy T, eq. (9)"),
-    "potential_energy": ("J", "potential energy V = m g z, eq. (5)"),
-    "energy": ("J", "total energy E = T + V"),
-    "angular_momentum": ("kg m^2/s", "L_z = m rho^2 phidot, eq. (19)"),
-    "normal_force": ("N", "physical normal force m (a.n + g n_z); < 0 would leave the surface"),
-    "normal_force_paper": ("N", "the paper's Lagrange multiplier, eq. (61)"),
-    "friction_force": ("N", "static friction that rolling requires, k m |a_t|"),
-}
-"""Every sampled quantity of a Trajectory: name -> (units, description). Units are SI for the
-paper's cases; any consistent set of units works."""
 
 
 class Trajectory(eqx.Module):
     """The result of `simulate`. Sample fields are (T,) or (N, T); samples after `t_end` are NaN.
 
-    **Fields:** `model`, `t` (T,), `ys` (the samples in the paper's order, (..., T, 4)), `status`
-    (an `sj.Status` code per solve), `t_end` (the time reached), `num_steps`, `y_end` (the state
-    at `t_end`), `stop_index` (which stop condition ended the solve, -1 for none) and
-    `stop_reasons` (a sentence for each stop condition).
+    Every state component is an attribute by its name in `model.state_names` (`traj.rho`,
+    `traj.phidot` for a `RollingSphere`, `traj.xdot` for a `RollingBall`); `x`, `y`, `z` are the
+    centre's position, and every quantity of `model.observables` is an attribute.
+
+    **Fields:** `model`, `t` (T,), `ys` (the samples in the model's state order, (..., T, d)),
+    `status` (an `sj.Status` code per solve), `t_end` (the time reached), `num_steps`, `y_end`
+    (the state at `t_end`), `stop_index` (which stop condition ended the solve, -1 for none)
+    and `stop_reasons` (a sentence for each stop condition).
     """
 
-    model: RollingSphere
+    model: AbstractModel
     t: Float[Array, " T"]
-    ys: Float[Array, "*batch T 4"]
+    ys: Float[Array, "*batch T d"]
     status: Int[Array, "*batch"]
     t_end: Float[Array, "*batch"]
     num_steps: Int[Array, "*batch"]
-    y_end: Float[Array, "*batch 4"]
+    y_end: Float[Array, "*batch d"]
     stop_index: Int[Array, "*batch"]
     stop_reasons: tuple[str, ...] = eqx.field(static=True)
 
-    @property
-    def rho(self) -> Array:
-        return self.ys[..., 0]
+    def __getattr__(self, name: str) -> Array:
+        # Only called when normal lookup fails: the model's state components by name.
+        if name.startswith("_") or name == "model":
+            raise AttributeError(name)
+        names = self.model.state_names
+        if name in names:
+            return self.ys[..., names.index(name)]
+        raise AttributeError(
+            f"a Trajectory of {type(self.model).__name__} has no {name!r}; its state is "
+            f"{', '.join(names)} and its observables are {', '.join(self.model.observables)}."
+        )
+
+    def _per_state(self, method) -> Array:
+        return per_state(self.model, method, self.ys)
 
     @property
-    def rhodot(self) -> Array:
-        return self.ys[..., 1]
-
-    @property
-    def phi(self) -> Array:
-        return self.ys[..., 2]
-
-    @property
-    def phidot(self) -> Array:
-        return self.ys[..., 3]
+    def position(self) -> Float[Array, "*batch T 3"]:
+        """The centre (x, y, z) at each sample."""
+        dim = len(self.model.state_names)
+        return jnp.vectorize(self.model.position, signature=f"({dim})->(3)")(self.ys)
 
     @property
     def x(self) -> Array:
-        return self.rho * jnp.cos(self.phi)
+        return self.position[..., 0]
 
     @property
     def y(self) -> Array:
-        return self.rho * jnp.sin(self.phi)
+        return self.position[..., 1]
 
     @property
     def z(self) -> Array:
-        return jnp.vectorize(self.model.surface.height)(self.rho)
+        return self.position[..., 2]
 
     @property
     def kinetic_energy(self) -> Array:
-        return _per_state(self.model.kinetic_energy, self.ys)
+        return self._per_state(self.model.kinetic_energy)
 
     @property
     def potential_energy(self) -> Array:
-        return _per_state(self.model.potential_energy, self.ys)
+        return self._per_state(self.model.potential_energy)
 
     @property
     def energy(self) -> Array:
-        return _per_state(self.model.energy, self.ys)
+        return self._per_state(self.model.energy)
 
     @property
     def angular_momentum(self) -> Array:
         """L_z = m rho^2 phidot (eq. 19)."""
-        return _per_state(self.model.angular_momentum, self.ys)
+        return self._per_state(self.model.angular_momentum)
 
     @property
     def normal_force(self) -> Array:
         """The physical normal force N = m (a.n + g n_z); negative means the sphere would leave."""
-        return _per_state(self.model.normal_force, self.ys)
+        return self._per_state(self.model.normal_force)
 
     @property
     def normal_force_paper(self) -> Array:
         """The paper's eq. (61): m ((1 + k) a.n + g n_z)."""
-        return _per_state(self.model.normal_force_paper, self.ys)
+        return self._per_state(self.model.normal_force_paper)
 
     @property
     def friction_force(self) -> Array:
         """|f| = k m |a_t|, the static friction that rolling requires."""
-        return _per_state(self.model.friction_force, self.ys)
+        return self._per_state(self.model.friction_force)
 
     @property
     def speed(self) -> Array:
-        return _per_state(self.model.speed, self.ys)
+        return self._per_state(self.model.speed)
 
     @property
     def batched(self) -> bool:
         return self.ys.ndim == 3
 
     def observables(self) -> dict[str, np.ndarray]:
-        """`t` and every quantity of `OBSERVABLES` as NumPy arrays ((T,) or (N, T))."""
+        """`t` and every quantity of `model.observables` as NumPy arrays ((T,) or (N, T))."""
         return {"t": np.asarray(self.t)} | {
-            name: np.asarray(getattr(self, name)) for name in OBSERVABLES
+            name: np.asarray(getattr(self, name)) for name in self.model.observables
         }
 
     def to_xarray(self):
@@ -151,7 +123,7 @@ class Trajectory(eqx.Module):
         data = self.observables()
         variables = {
             name: (dims, data[name], {"units": units, "long_name": text})
-            for name, (units, text) in OBSERVABLES.items()
+            for name, (units, text) in self.model.observables.items()
         }
         per_solve = dims[:-1]
         variables["status"] = (per_solve, np.asarray(self.status, dtype=np.int32), STATUS_ATTRS)

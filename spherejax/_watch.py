@@ -30,10 +30,10 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 
+from ._abstract_model import AbstractModel
 from ._events import Stop
-from ._model import RollingSphere
 from ._status import Status
-from ._types import Array, Float, Int, Scalar, State
+from ._types import Array, Float, Int, Scalar
 
 NODES = 5
 """How many evenly spaced times of a step (its ends included) `GuardedSolver` checks."""
@@ -87,34 +87,34 @@ class StopWatch(eqx.Module):
     `stops` (the conditions, in the order of `all_stops`).
     """
 
-    model: RollingSphere
-    scales: State
+    model: AbstractModel
+    scales: Array
     orientation: Float[Array, " stops"]
     watched: Array
     stops: tuple[Stop, ...] = eqx.field(static=True)
 
-    def __init__(self, model: RollingSphere, scales: State, t0: Scalar, u0: State, stops):
+    def __init__(self, model: AbstractModel, scales: Array, t0: Scalar, u0: Array, stops):
         self.model, self.scales, self.stops = model, scales, tuple(stops)
         user = jnp.asarray([stop.status == Status.EVENT for stop in self.stops])
         start = self.values(t0, u0)
         self.orientation = jnp.where(user & (start < 0), -1.0, 1.0)
         self.watched = self.orientation * start > 0
 
-    def values(self, t: Scalar, u: State) -> Float[Array, " stops"]:
+    def values(self, t: Scalar, u: Array) -> Float[Array, " stops"]:
         """Every stop condition at (t, y = u * scales), as given (not oriented)."""
         return _stop_values(self.model, self.scales, self.stops, t, u)
 
-    def oriented(self, t: Scalar, u: State) -> Float[Array, " stops"]:
+    def oriented(self, t: Scalar, u: Array) -> Float[Array, " stops"]:
         """The watched conditions oriented to be positive at t0; +inf for the others."""
         return jnp.where(self.watched, self.orientation * self.values(t, u), jnp.inf)
 
-    def condition(self, t: Scalar, y: State, args=None, **kwargs) -> Scalar:
+    def condition(self, t: Scalar, y: Array, args=None, **kwargs) -> Scalar:
         """The smallest oriented condition at the dimensionless state y: positive until the
         first stop (diffrax's cond_fn, called with keywords t and y)."""
         del args, kwargs
         return jnp.nanmin(self.oriented(t, y))
 
-    def which(self, t: Scalar, u: State) -> Int[Array, ""]:
+    def which(self, t: Scalar, u: Array) -> Int[Array, ""]:
         """The index of the stop that fired at an event state: the smallest condition there."""
         return jnp.argmin(jnp.nan_to_num(self.oriented(t, u), nan=jnp.inf))
 
@@ -152,7 +152,7 @@ class GuardedSolver(diffrax.AbstractWrappedSolver):
     def scan_kind(self):
         """The wrapped Runge–Kutta solver's stage loop. diffrax's adjoints set it on a solver
         that leaves it None, which they cannot do through this wrapper: build the wrapped solver
-        with the adjoint's choice (`_integrate.stage_loop`)."""
+        with the adjoint's choice (`_solve.stage_loop`)."""
         return self.solver.scan_kind
 
     def order(self, terms):

@@ -25,8 +25,9 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
+from ._checks import concrete_values
 from ._integrate import simulate
-from ._model import RollingSphere, concrete_values
+from ._model import RollingSphere
 from ._status import Status
 from ._types import Array, ArrayLike, Scalar, State
 

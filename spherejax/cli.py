@@ -25,11 +25,13 @@ from ._config import ConfigError
 from ._outputs import check_output, write_figure, write_samples
 from ._status import NUMERICAL_FAILURES, Status
 
-EPILOG = """configuration files (TOML): [surface] a, h, n; [sphere] k, m, g, mu_static,
-rolling_resistance; [drag] coeffs; [initial] rho, rhodot, phi, phidot;
+EPILOG = """configuration files (TOML): [surface] kind = "power" | "revolution" | "paraboloid" |
+"grid", a, h, n, b, file (grid: NPZ of x, y, z or CSV of x,y,z rows); [sphere] k, m, g,
+mu_static, rolling_resistance, radius; [drag] coeffs; [initial] rho, rhodot, phi, phidot
+(power) or x, xdot, y, ydot;
 [run] t1, num_points, rtol, atol, max_steps;
 [sweep] store, chunk_size, num_points, resume, [sweep.axes] name = [values] | {start, stop, num}
-(names: rho, rhodot, phi, phidot or parameter paths such as "surface.a");
+(names: state components or parameter paths such as "surface.a");
 [fit] kind = "orbit" | "trajectory", params, fit_y0, steps, method, data (CSV of t,x,y[,z]),
 [fit.target] semi_major_axis, eccentricity, GM, periapsis_angle. Examples: examples/*.toml.
 Exit codes: 0 a result, 1 a numerical failure or an unconverged fit, 2 bad input."""
@@ -154,12 +156,11 @@ def _sweep_axes(config, model) -> dict:
     import numpy as np
 
     from ._params import parameter_paths
-    from ._types import STATE_NAMES
 
     axes = {}
     for name, spec in config["sweep"]["axes"].items():
-        if name not in STATE_NAMES and name not in parameter_paths(model):
-            allowed = ", ".join(STATE_NAMES + parameter_paths(model))
+        if name not in model.state_names and name not in parameter_paths(model):
+            allowed = ", ".join(model.state_names + parameter_paths(model))
             raise ConfigError(f"{config['_path']}: unknown sweep axis {name}; allowed: {allowed}")
         axes[name] = np.linspace(**spec) if isinstance(spec, dict) else np.asarray(spec, float)
     return axes
@@ -177,7 +178,7 @@ def _sweep(args) -> int:
     if "axes" not in config.get("sweep", {}) or "t1" not in config.get("run", {}):
         raise ConfigError(f"{args.config}: a sweep needs sweep.axes and run.t1")
     axes = _sweep_axes(config, model)
-    y0s, params = sweep_grid(y0, axes)
+    y0s, params = sweep_grid(y0, axes, model=model)
     run = {k: v for k, v in config["run"].items() if k != "num_points"}
     store = settings.pop("store", None)
     if store is not None:

@@ -25,7 +25,7 @@ from ._integrate import simulate
 from ._model import RollingSphere
 from ._optimise import Parametrisation, adam, levenberg_marquardt
 from ._params import with_parameters
-from ._types import STATE_NAMES, ArrayLike
+from ._types import ArrayLike
 from .kepler import KeplerOrbit
 
 DEGENERACY_CONDITION = 1e10
@@ -58,9 +58,9 @@ class FitResult:
     degenerate: tuple[str, ...] = ()
 
 
-def _state_names(fit_y0) -> tuple[str, ...]:
+def _state_names(model, fit_y0) -> tuple[str, ...]:
     if fit_y0 is True:
-        return STATE_NAMES
+        return model.state_names
     if fit_y0 is False or fit_y0 is None:
         return ()
     return tuple(fit_y0)
@@ -173,7 +173,7 @@ def fit_to_orbit(
     """
     if not isinstance(target, KeplerOrbit):
         raise ValueError(f"target must be a kepler.KeplerOrbit, got {type(target).__name__}.")
-    setup = Parametrisation.build(model, y0, params, _state_names(fit_y0))
+    setup = Parametrisation.build(model, y0, params, _state_names(model, fit_y0))
     residuals = _orbit_residuals(setup, target, revolutions, num_points)
     outcome = _optimise(
         setup, residuals, method=method, steps=steps, rtol=rtol, atol=atol,
@@ -271,7 +271,7 @@ def fit_trajectory(
             f"xy_obs must have shape (T, 2) or (T, 3) for T = {t_obs.size} times, got "
             f"{observed.shape}."
         )
-    setup = Parametrisation.build(model, y0, params, _state_names(fit_y0))
+    setup = Parametrisation.build(model, y0, params, _state_names(model, fit_y0))
     positions = _position_residuals(t_obs, observed)
 
     def residuals(adjoint):
@@ -288,7 +288,7 @@ def fit_trajectory(
         m = with_parameters(fitted_model, {p: values[p] for p in params})
         start = fitted_y0
         for name in setup.state_names:
-            start = start.at[STATE_NAMES.index(name)].set(values[name])
+            start = start.at[model.state_names.index(name)].set(values[name])
         return positions(m, start, diffrax.ForwardMode())
 
     names, flat, unflatten = _flatten(values)

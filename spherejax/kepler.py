@@ -14,7 +14,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import analysis
-from ._model import RollingSphere, concrete_values
+from ._checks import concrete_values
+from ._model import RollingSphere
 from ._surface import PowerSurface
 from ._types import Array, ArrayLike
 

@@ -13,7 +13,6 @@ import xarray
 
 import spherejax
 from spherejax import cli
-from spherejax._trajectory import OBSERVABLES as Trajectory_OBSERVABLES
 
 EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples")
 
@@ -51,7 +50,7 @@ def test_simulate_a_case_with_every_output(tmp_path, capsys):
     # Samples follow the solution up to the lift-off, and the CSV has a plain header of every
     # quantity, so pandas reads it as it is.
     table = pandas.read_csv(tmp_path / "run.csv")
-    assert list(table.columns) == ["t", *Trajectory_OBSERVABLES]
+    assert list(table.columns) == ["t", *sj.RollingSphere.observables]
     assert len(table) == 101 and np.all(np.isfinite(table.to_numpy()))
     assert table["t"].iloc[-1] == pytest.approx(0.3507654, abs=1e-6)
     assert (tmp_path / "run.png").stat().st_size > 10_000
@@ -66,7 +65,7 @@ def test_simulate_writes_npz_and_netcdf_with_every_quantity(tmp_path, capsys, su
     assert cli.main(argv) == 0
     if suffix == ".npz":
         data = np.load(out, allow_pickle=False)
-        assert set(data.files) >= {"t", *Trajectory_OBSERVABLES, "status", "t_end"}
+        assert set(data.files) >= {"t", *sj.RollingSphere.observables, "status", "t_end"}
         energy = data["energy"]
     else:
         data = xarray.open_dataset(out)

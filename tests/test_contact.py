@@ -26,7 +26,7 @@ def test_contact_forces_match_newton_and_eq_61(surface, coeffs):
         np.testing.assert_allclose(model.normal_force_paper(state), paper, rtol=1e-11)
         np.testing.assert_allclose(model.friction_force(state), friction, rtol=1e-11)
         # The identity behind eq. (61): the paper's multiplier exceeds N by k m a.n.
-        a_normal = normal / 2.0 - 1.3 * model.unit_normal(state[0::2])[2]
+        a_normal = normal / 2.0 - 1.3 * model.unit_normal(state)[2]
         np.testing.assert_allclose(paper - normal, 0.4 * 2.0 * a_normal, rtol=1e-9, atol=1e-12)
 
 

@@ -62,6 +62,7 @@ def test_status_values_are_fixed():
         EVENT=6,
         INVALID_INPUT=7,
         EVENT_NOT_LOCATED=8,
+        BALL_DOES_NOT_FIT=9,
     )
     assert {s.name: int(s) for s in Status} == expected
     assert all(s.message for s in Status)

@@ -250,3 +250,36 @@ def test_trajectories_on_request_in_memory_and_in_the_store(tmp_path):
         np.testing.assert_allclose(result.ys, traj.ys, rtol=1e-12)
         np.testing.assert_allclose(result.t, traj.t)
     assert sj.sweep(case.model, y0s, 5.0, num_points=21, progress=False).ys is None
+
+
+def test_a_store_never_resumes_another_functions_sweep(tmp_path):
+    """Two FunctionSurfaces with equal params but different functions used to share a
+    fingerprint (function addresses were stripped), so resume=True reused the other's chunks."""
+    y0s = np.array([[1.0, 0.0, 0.0, 0.5]])
+    bowl = sj.RollingSphere(sj.FunctionSurface(lambda rho, p: p * rho**2, 0.5))
+    cone = sj.RollingSphere(sj.FunctionSurface(lambda rho, p: p * rho, 0.5))
+    store = tmp_path / "store"
+    sj.sweep(bowl, y0s, 1.0, store=store, progress=False)
+    with pytest.raises(sj._sweep_store.StoreMismatchError, match="different sweep"):
+        sj.sweep(cone, y0s, 1.0, store=store, progress=False)
+    # A closure's captured value is part of what the function computes.
+    scale = 2.0
+    scaled = sj.RollingSphere(sj.FunctionSurface(lambda rho, p: scale * p * rho**2, 0.5))
+    with pytest.raises(sj._sweep_store.StoreMismatchError):
+        sj.sweep(scaled, y0s, 1.0, store=store, progress=False)
+    # The same function resumes.
+    again = sj.RollingSphere(sj.FunctionSurface(lambda rho, p: p * rho**2, 0.5))
+    assert sj.sweep(again, y0s, 1.0, store=store, progress=False).status[0] == 0
+
+
+def test_a_callable_that_cannot_be_fingerprinted_refuses_to_resume(tmp_path):
+    class Profile:
+        def __call__(self, rho, p):
+            return p * rho**2
+
+    model = sj.RollingSphere(sj.FunctionSurface(Profile(), 0.5))
+    y0s = np.array([[1.0, 0.0, 0.0, 0.5]])
+    with pytest.raises(ValueError, match="cannot resume.*resume=False"):
+        sj.sweep(model, y0s, 1.0, store=tmp_path / "s", progress=False)
+    result = sj.sweep(model, y0s, 1.0, store=tmp_path / "s", resume=False, progress=False)
+    assert result.status[0] == 0

@@ -1,0 +1,241 @@
+"""RollingBall: a ball of any radius rolling without slipping on any surface z = f(x, y).
+
+State (x, xdot, y, ydot): the contact point's horizontal coordinates and their rates, in the lab
+frame. The upward unit normal at the contact is n = (-f_x, -f_y, 1) / sqrt(1 + |grad f|^2) and
+the centre is c = p + r n, with p = (x, y, f(x, y)): it moves on the parallel surface at distance
+r, which shares its normals with the surface. "rubber" rolling (no slip, no spin about n) makes
+the rotational energy k m |v|^2 / 2, so the centre moves as a particle of inertia m (1 + k) on
+that parallel surface (the derivation from Newton–Euler is in docs/models.md); the equations of
+motion come from its Lagrangian by autodiff (`_rolling`). A ball whose radius reaches a principal
+radius of curvature of a concave part would touch at two points: the solve stops there with
+BALL_DOES_NOT_FIT.
+"""
+
+from typing import ClassVar
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from . import _rolling
+from ._abstract_model import AbstractModel, relative_energy_change
+from ._checks import check_parameter, safe_sqrt
+from ._drag import AbstractDrag
+from ._events import BALL_VALIDITY_STOPS, contact_stops
+from ._height_field import AbstractHeightField
+from ._types import Array, ArrayLike, Bool, Float, Scalar
+
+BALL_OBSERVABLES = {
+    "xdot": ("m/s", "rate of the contact point's x"),
+    "ydot": ("m/s", "rate of the contact point's y"),
+    "x": ("m", "x of the ball's centre"),
+    "y": ("m", "y of the ball's centre"),
+    "z": ("m", "height of the ball's centre"),
+    "speed": ("m/s", "speed |v| of the centre"),
+    "kinetic_energy": ("J", "kinetic energy m (1 + k) |v|^2 / 2"),
+    "potential_energy": ("J", "potential energy m g z of the centre"),
+    "energy": ("J", "total energy E = T + V"),
+    "angular_momentum": ("kg m^2/s", "L_z = m (x v_y - y v_x) of the centre"),
+    "normal_force": ("N", "physical normal force m (a.n + g n_z); < 0 would leave the surface"),
+    "friction_force": ("N", "static friction that rolling requires, k m |a_t|"),
+}
+"""Every sampled quantity of a RollingBall's Trajectory: name -> (units, description)."""
+
+ROLLING = ("rubber", "marble")
+
+
+class RollingBall(AbstractModel):
+    """A ball of mass m, radius r and inertia k m r^2 rolling without slipping on z = f(x, y).
+
+    **Arguments:**
+    - `surface`: an `AbstractHeightField`: `HeightField`, `Paraboloid`, `Revolution`,
+      `GridSurface`.
+    - `k`, `g`, `m`, `drag`, `mu_static`, `rolling_resistance`, `resistance_speed`: as for
+      `RollingSphere`.
+    - `radius`: r >= 0 (0: point contact, the paper's idealisation).
+    - `rolling`: "rubber" (no spin about the normal, the paper's model). "marble" (free spin)
+      is not built yet.
+    """
+
+    state_names: ClassVar[tuple[str, ...]] = ("x", "xdot", "y", "ydot")
+    observables: ClassVar[dict[str, tuple[str, str]]] = BALL_OBSERVABLES
+    surface: AbstractHeightField
+    k: Float[Array, "*batch"]
+    g: Float[Array, "*batch"]
+    m: Float[Array, "*batch"]
+    drag: AbstractDrag | None
+    radius: Float[Array, "*batch"]
+    rolling: str = eqx.field(static=True)
+    mu_static: Float[Array, "*batch"] | None
+    rolling_resistance: Float[Array, "*batch"] | None
+    resistance_speed: Float[Array, "*batch"]
+
+    def __init__(
+        self,
+        surface: AbstractHeightField,
+        k: ArrayLike = 0.4,
+        g: ArrayLike = 1.0,
+        m: ArrayLike = 1.0,
+        drag: AbstractDrag | None = None,
+        *,
+        radius: ArrayLike = 0.0,
+        rolling: str = "rubber",
+        mu_static: ArrayLike | None = None,
+        rolling_resistance: ArrayLike | None = None,
+        resistance_speed: ArrayLike = 1e-3,
+    ):
+        self.surface, self.drag, self.rolling = surface, drag, rolling
+        self.k, self.g, self.m = (jnp.asarray(v, dtype=float) for v in (k, g, m))
+        self.radius = jnp.asarray(radius, dtype=float)
+        self.mu_static = None if mu_static is None else jnp.asarray(mu_static, dtype=float)
+        self.rolling_resistance = (
+            None if rolling_resistance is None else jnp.asarray(rolling_resistance, dtype=float)
+        )
+        self.resistance_speed = jnp.asarray(resistance_speed, dtype=float)
+
+    def __check_init__(self):
+        if not isinstance(self.surface, AbstractHeightField):
+            raise ValueError(
+                "RollingBall needs a surface z = f(x, y) such as sj.Paraboloid(a, b), "
+                f"sj.HeightField(fn) or sj.Revolution(profile), got {type(self.surface).__name__}."
+            )
+        if self.rolling not in ROLLING:
+            raise ValueError(
+                f"RollingBall: rolling must be 'rubber' or 'marble', got {self.rolling!r}."
+            )
+        if self.rolling == "marble":
+            raise ValueError(
+                "RollingBall: rolling='marble' (free spin about the normal) is not available yet; "
+                "use rolling='rubber'."
+            )
+        check_parameter("RollingBall", "radius", self.radius, ">= 0", lambda v: v >= 0)
+        _rolling.check_rolling_parameters(self, "RollingBall")
+
+    # -- the embedding: contact point, normal, centre ---------------------------------------------
+
+    def _normal(self, q: Array) -> Float[Array, "3"]:
+        fx, fy = self.surface.gradient(q[0], q[1])
+        return jnp.stack([-fx, -fy, jnp.ones_like(fx)]) / jnp.sqrt(1 + fx**2 + fy**2)
+
+    def centre(self, q: Array) -> Float[Array, "3"]:
+        """c = (x, y, f(x, y)) + r n."""
+        contact = jnp.stack([q[0], q[1], self.surface.height(q[0], q[1])])
+        return contact + self.radius * self._normal(q)
+
+    def speed_squared(self, q: Array, qdot: Array) -> Scalar:
+        """|v|^2 of the centre, |c'(q) qdot|^2."""
+        velocity = jax.jvp(self.centre, (q,), (qdot,))[1]
+        return velocity @ velocity
+
+    def normal_parts(self, q: Array, qdot: Array) -> tuple[Scalar, Scalar]:
+        """(a.n, n_z): the tangential part of a is J qddot, so a.n = n . (dJ/dt) qdot."""
+        normal = self._normal(q)
+        return normal @ _rolling.curvature_acceleration(self, q, qdot), normal[2]
+
+    def vector_field(self, t: Scalar, y: Array, args=None) -> Array:
+        """dy/dt for y = (x, xdot, y, ydot), the diffrax signature; NaN off the domain."""
+        del t, args
+        return _vector_field(self, y)
+
+    def _vector_field(self, y: Array) -> Array:
+        return _rolling.interleaved_field(self, y, self.surface.in_domain(y[0], y[2]))
+
+    # -- observables -----------------------------------------------------------------------------
+
+    def position(self, y: Array) -> Float[Array, "3"]:
+        return self.centre(y[0::2])
+
+    def unit_normal(self, y: Array) -> Float[Array, "3"]:
+        return self._normal(y[0::2])
+
+    def speed(self, y: Array) -> Scalar:
+        return safe_sqrt(self.speed_squared(y[0::2], y[1::2]))
+
+    def kinetic_energy(self, y: Array) -> Scalar:
+        return _rolling.kinetic_energy(self, y)
+
+    def potential_energy(self, y: Array) -> Scalar:
+        return self.m * self.g * self.position(y)[2]
+
+    def angular_momentum(self, y: Array) -> Scalar:
+        """L_z = m (c_x v_y - c_y v_x) of the centre (m rho^2 phidot on a surface of revolution
+        with r = 0, the paper's eq. 19)."""
+        centre, velocity = jax.jvp(self.centre, (y[0::2],), (y[1::2],))
+        return self.m * (centre[0] * velocity[1] - centre[1] * velocity[0])
+
+    def normal_force(self, y: Array) -> Scalar:
+        return _rolling.normal_force(self, y[0::2], y[1::2])
+
+    def friction_force(self, y: Array) -> Scalar:
+        return _rolling.friction_force(self, y)
+
+    # -- validity and scales ---------------------------------------------------------------------
+
+    def principal_curvatures(self, y: Array) -> Float[Array, "2"]:
+        """The surface's principal curvatures at the contact, largest first (> 0 concave up):
+        the eigenvalues of G^-1 B, G = I + grad f grad f^T, B = Hessian / sqrt(det G)."""
+        gradient = self.surface.gradient(y[0], y[2])
+        hessian = self.surface.hessian(y[0], y[2])
+        det_g = 1 + gradient @ gradient
+        shape = (hessian - jnp.outer(gradient, gradient @ hessian) / det_g) / jnp.sqrt(det_g)
+        mean = 0.5 * jnp.trace(shape)
+        gaussian = jnp.linalg.det(hessian) / det_g**2
+        split = safe_sqrt(jnp.maximum(mean**2 - gaussian, 0.0))
+        return jnp.stack([mean + split, mean - split])
+
+    def fit_margin(self, y: Array) -> Scalar:
+        """1 - r kappa_max: positive while the ball touches at one point only."""
+        return 1 - self.radius * self.principal_curvatures(y)[0]
+
+    def valid_state(self, y: Array) -> Bool[Array, ""]:
+        return jnp.all(jnp.isfinite(y)) & self.surface.in_domain(y[0], y[2])
+
+    def domain_margin(self, y: Array) -> Scalar:
+        return self.surface.domain_margin(y[0], y[2])
+
+    def steepness(self, y: Array) -> Scalar:
+        return safe_sqrt(jnp.sum(self.surface.gradient(y[0], y[2]) ** 2))
+
+    def stops(self) -> tuple:
+        """Lift-off (and slip with mu_static), then a vertical wall, the domain's edge and the
+        radius of curvature."""
+        return contact_stops(self) + BALL_VALIDITY_STOPS
+
+    def natural_scales(self, y: Array) -> Float[Array, "4"]:
+        """Scales (L, L w, L, L w): L the contact's distance from the origin (else the radius of
+        curvature, else 1), w the largest of speed / L and the gravitational frequencies."""
+        kappa = jnp.abs(self.principal_curvatures(y)[0])
+        distance = jnp.sqrt(y[0] ** 2 + y[2] ** 2)
+        fallback = jnp.where(jnp.isfinite(kappa) & (kappa > 0), 1 / kappa, 1.0)
+        length = jnp.where(distance > 0, distance, fallback)
+        length = jnp.where(jnp.isfinite(length) & (length > 0), length, 1.0)
+        curvature_rate = safe_sqrt(
+            self.g * jnp.where(jnp.isfinite(kappa), kappa, 0.0) / (1 + self.k)
+        )
+        speed = jnp.sqrt(y[1] ** 2 + y[3] ** 2)
+        rate = _rolling.rate_scale(self, length, speed, self.steepness(y), curvature_rate)
+        scales = jnp.stack([length, length * rate, length, length * rate])
+        return jax.lax.stop_gradient(jnp.where(jnp.isfinite(scales), scales, 1.0))
+
+    def prepared(self) -> "RollingBall":
+        """The model with the surface's evaluation prepared (a height map's spline)."""
+        return eqx.tree_at(lambda m: m.surface, self, self.surface.prepared())
+
+    def summaries(self, y0: Array, states: Float[Array, "T 4"]) -> dict[str, Scalar]:
+        """rho_min, rho_max (the contact's distance from the vertical axis), z_min (of the
+        centre) and the relative energy change."""
+        distance = jnp.sqrt(states[:, 0] ** 2 + states[:, 2] ** 2)
+        heights = jax.vmap(self.position)(states)[:, 2]
+        return {
+            "rho_min": jnp.nanmin(distance),
+            "rho_max": jnp.nanmax(distance),
+            "z_min": jnp.nanmin(heights),
+            "energy_drift": relative_energy_change(self, y0, states),
+        }
+
+    def summary_units(self) -> dict[str, str]:
+        return {"rho_min": "m", "rho_max": "m", "z_min": "m", "energy_drift": "1 (of T0 + |V0|)"}
+
+
+# Traced once per model structure and reused at every call site of a solve.
+_vector_field = eqx.filter_jit(RollingBall._vector_field)

@@ -1,0 +1,212 @@
+"""The solve kernel: one options bundle and one batched, guarded, event-watching diffrax solve.
+
+`simulate`, `sweep` and the fits all solve through `solve_batch` with a `SolveOptions`. The solve
+runs on a dimensionless state (`AbstractModel.natural_scales`) with Dopri8, an 8th-order adaptive
+Runge–Kutta method suited to tight tolerances, with diffrax's `throw=False`, a finite `max_steps`
+and a `dtmin` that stops (rather than forces) a collapsing step, so that every solve ends in
+bounded time with a status instead of an exception or a silent NaN.
+"""
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._abstract_model import AbstractModel
+from ._checks import concrete_values
+from ._events import DOMAIN_EDGE_STOP, EDGE_TOLERANCE, Event, all_stops, initial_status
+from ._params import with_parameters
+from ._status import Status
+from ._types import Array, ArrayLike, Float, Scalar
+from ._watch import GuardedSolver, StopWatch
+
+DEFAULT_MAX_STEPS = 1_000_000
+DTMIN_FRACTION = 1e-13
+"""dtmin as a fraction of t1 - t0: a step this small means the solution is no longer finite."""
+EVENT_TIME_RTOL = 8
+"""An event time is located to EVENT_TIME_RTOL machine epsilons of |t| and of t1 - t0."""
+
+
+def check_tolerances(rtol, atol, dtype=None) -> None:
+    """Raise ValueError unless 0 < rtol < 1, 0 < atol < inf and rtol is above 100 machine
+    epsilons of `dtype` (the default float type); traced tolerances are not checked."""
+    rtol, atol = concrete_values(rtol), concrete_values(atol)
+    if rtol is None or atol is None:
+        return
+    rtol, atol = float(rtol), float(atol)
+    dtype = jnp.result_type(float) if dtype is None else dtype
+    if not (0 < rtol < 1) or not (0 < atol < np.inf):
+        raise ValueError(
+            f"rtol must lie in (0, 1) and atol in (0, inf); got rtol={rtol}, atol={atol}."
+        )
+    floor = 100 * float(jnp.finfo(dtype).eps)
+    if rtol < floor:
+        advice = f"use rtol >= {floor:.2g}"
+        if jnp.finfo(dtype).bits < 64:
+            advice += (
+                ", or enable float64 at start-up with jax.config.update('jax_enable_x64', True)"
+            )
+        raise ValueError(
+            f"rtol={rtol:g} cannot be honoured in {jnp.dtype(dtype).name} (machine epsilon "
+            f"{jnp.finfo(dtype).eps:.2g}); {advice}."
+        )
+
+
+class SolveOptions(eqx.Module):
+    """How a solve integrates: tolerances, step budget and differentiation.
+
+    **Arguments:**
+    - `rtol`, `atol`: tolerances on the dimensionless state (`AbstractModel.natural_scales`).
+      They are traced, so solves at other tolerances share one compiled function.
+    - `max_steps`: the most steps a solve may take; reaching it gives status MAX_STEPS.
+    - `adjoint`: how diffrax differentiates the solve; None is reverse mode with recursive
+      checkpointing (`jax.grad`), `diffrax.ForwardMode()` allows `jax.jvp` and `jax.jacfwd`.
+    """
+
+    rtol: Array
+    atol: Array
+    max_steps: int = eqx.field(static=True)
+    adjoint: diffrax.AbstractAdjoint
+
+    def __init__(
+        self,
+        rtol: ArrayLike = 1e-10,
+        atol: ArrayLike = 1e-12,
+        max_steps: int = DEFAULT_MAX_STEPS,
+        adjoint: diffrax.AbstractAdjoint | None = None,
+    ):
+        check_tolerances(rtol, atol)
+        if int(max_steps) != max_steps or int(max_steps) < 1:
+            raise ValueError(f"max_steps must be a positive integer, got {max_steps}.")
+        self.rtol, self.atol = jnp.asarray(rtol, float), jnp.asarray(atol, float)
+        self.max_steps = int(max_steps)
+        self.adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
+
+
+def stage_loop(adjoint: diffrax.AbstractAdjoint) -> str | None:
+    """The Runge–Kutta stage loop that diffrax's `adjoint` would choose ("lax" for forward mode,
+    "bounded" for recursive checkpointing), which it cannot set through `GuardedSolver`."""
+    if isinstance(adjoint, diffrax.ForwardMode):
+        return "lax"
+    if isinstance(adjoint, diffrax.RecursiveCheckpointAdjoint):
+        return "bounded"
+    return None
+
+
+def _status_from_result(result: diffrax.RESULTS, stop_status: Array) -> Array:
+    """Map diffrax's result to an `sj.Status` code; `stop_status` is the status of the stop that
+    fired, used where an event ended the solve.
+
+    A collapsed step (dtmin) and a non-finite state are NONFINITE; a failure of the event's
+    root finder (a result optimistix reports) is EVENT_NOT_LOCATED.
+    """
+    results = diffrax.RESULTS
+    status = jnp.where(result == results.successful, Status.SUCCESS, Status.EVENT_NOT_LOCATED)
+    for failure in (results.dt_min_reached, results.nonfinite, results.internal_error):
+        status = jnp.where(result == failure, Status.NONFINITE, status)
+    status = jnp.where(result == results.max_steps_reached, Status.MAX_STEPS, status)
+    return jnp.where(result == results.event_occurred, stop_status, status)
+
+
+def _solve_one(
+    model: AbstractModel,
+    y0: Array,
+    ts: Float[Array, " T"],
+    t0: Scalar,
+    t1: Scalar,
+    options: SolveOptions,
+    events: tuple[Event, ...],
+):
+    model = model.prepared()
+    scales = model.natural_scales(y0)
+    stops = all_stops(model, events)
+    watch = StopWatch(model, scales, t0, y0 / scales, stops)
+
+    def field(t, u, args):
+        return model.vector_field(t, u * scales) / scales
+
+    controller = diffrax.PIDController(
+        rtol=options.rtol, atol=options.atol, dtmin=DTMIN_FRACTION * (t1 - t0), force_dtmin=False
+    )
+    saveat = diffrax.SaveAt(
+        subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)], solver_state=True
+    )
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(field),
+        GuardedSolver(diffrax.Dopri8(scan_kind=stage_loop(options.adjoint))),
+        t0,
+        t1,
+        dt0=None,
+        y0=y0 / scales,
+        args=watch,
+        saveat=saveat,
+        stepsize_controller=controller,
+        max_steps=options.max_steps,
+        throw=False,
+        event=watch.event(EVENT_TIME_RTOL * float(jnp.finfo(y0.dtype).eps), t1 - t0),
+        adjoint=options.adjoint,
+    )
+    # An event's time and state come from its root find, any other end from the last accepted
+    # step (see GuardedSolver).
+    stopped = sol.result == diffrax.RESULTS.event_occurred
+    _, t_accepted, u_accepted = sol.solver_state
+    t_end = jnp.where(stopped, sol.ts[1][0], t_accepted)
+    u_end = jnp.where(stopped, sol.ys[1][0], u_accepted)
+    stop_index = jnp.where(stopped, watch.which(t_end, u_end), -1)
+    status = _status_from_result(sol.result, jnp.asarray([s.status for s in stops])[stop_index])
+    # Overflowing inputs can make diffrax's first step, and so its time, NaN: nothing was reached.
+    finite_time = jnp.isfinite(t_end)
+    t_end = jnp.where(finite_time, t_end, t0)
+    y_end = u_end * scales
+    reached = ts <= t_end
+    samples = jnp.where(reached[:, None], sol.ys[0] * scales, jnp.nan)
+    # diffrax leaves a sample at t0 unwritten (inf) when no step is ever accepted.
+    samples = jnp.where((ts == t0)[:, None], y0, samples)
+    finite = jnp.all(jnp.isfinite(samples) | ~reached[:, None]) & jnp.all(jnp.isfinite(y_end))
+    finite = finite & finite_time
+    status = jnp.where(finite, status, Status.NONFINITE)
+    margin = jnp.abs(model.domain_margin(y_end))
+    at_edge = (status == Status.NONFINITE) & finite & (margin <= EDGE_TOLERANCE * scales[0])
+    status = jnp.where(at_edge, Status.SINGULAR, status)
+    stop_index = jnp.where(at_edge, stops.index(DOMAIN_EDGE_STOP), stop_index)
+    return samples, status, t_end, sol.stats["num_steps"], y_end, stop_index
+
+
+@eqx.filter_jit
+def initial_statuses(model, params, y0s):
+    """Each element's status at t0; `params` maps paths to per-element values (see `sweep`)."""
+    return jax.vmap(lambda p, y: initial_status(with_parameters(model, p), y))(params, y0s)
+
+
+@eqx.filter_jit
+def solve_batch(model, params, y0s, initial, initial_index, ts, t0, t1, options, events):
+    """Solve each element that may start; the others keep their initial status, stopped at t0.
+
+    Element i uses `model` with the parameters `params[path][i]` (none for `simulate`).
+    Elements that cannot start are replaced by one that can for the solve, so that they cost no
+    more than it and never perturb the others.
+    """
+    starts = initial == Status.SUCCESS
+    first = jnp.argmax(starts)
+    safe = jnp.where(starts[:, None], y0s, y0s[first])
+    safe_params = jax.tree.map(
+        lambda v: jnp.where(starts.reshape(-1, *(1,) * (v.ndim - 1)), v, v[first]), params
+    )
+
+    def solve(p, y):
+        m = with_parameters(model, p)
+        return _solve_one(m, y, ts, t0, t1, options, events)
+
+    samples, status, t_end, steps, y_end, stop_index = jax.vmap(solve)(safe_params, safe)
+    # A stop at t0 keeps the sample at t0 (a lift-off there is physics); invalid input keeps none.
+    kept = (ts <= t0)[None, :, None] & (initial != Status.INVALID_INPUT)[:, None, None]
+    at_start = jnp.where(kept, y0s[:, None, :], jnp.nan)
+    return (
+        jnp.where(starts[:, None, None], samples, at_start),
+        jnp.where(starts, status, initial),
+        jnp.where(starts, t_end, t0),
+        jnp.where(starts, steps, 0),
+        jnp.where(starts[:, None], y_end, y0s),
+        jnp.where(starts, stop_index, initial_index),
+    )

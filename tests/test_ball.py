@@ -1,0 +1,243 @@
+"""RollingBall on any surface z = f(x, y), with a finite radius, against independent oracles."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import sympy
+
+import spherejax as sj
+from ball_reference import reference_ball
+
+K, G = 0.4, 1.0
+
+
+def landscape(x, y, exp=jnp.exp):
+    """A non-axisymmetric landscape: a tilted, skewed bowl with a dimple."""
+    return (
+        0.3 * x**2 + 0.2 * y**2 + 0.1 * x * y + 0.05 * x**3
+        - 0.2 * exp(-((x - 0.5) ** 2 + (y + 0.3) ** 2) / 0.5)
+    )  # fmt: skip
+
+
+LANDSCAPE = sj.HeightField(lambda x, y, p: p * landscape(x, y), 1.0)
+
+
+def polar_to_ball(y0):
+    rho, rhodot, phi, phidot = np.asarray(y0, dtype=float).T
+    return np.stack(
+        [
+            rho * np.cos(phi),
+            rhodot * np.cos(phi) - rho * phidot * np.sin(phi),
+            rho * np.sin(phi),
+            rhodot * np.sin(phi) + rho * phidot * np.cos(phi),
+        ],
+        axis=-1,
+    )
+
+
+@pytest.mark.parametrize("case", [1, 6])
+def test_revolution_follows_the_polar_model(case):
+    """Special cases 1 and 6 in both models, from three starts each, to 1e-8 of the scale."""
+    polar = sj.cases.special_case(case)
+    model = polar.model
+    ball = sj.RollingBall(sj.Revolution(model.surface), k=model.k, g=model.g, m=model.m)
+    y0s = np.asarray(polar.y0) * np.array([[1, 1, 1, 1], [1.1, 1, 0.3, 0.9], [0.9, 0.1, 2, 1.05]])
+    ts = np.linspace(0.0, 12.0, 25)
+    reference = sj.simulate(model, y0s, ts[-1], ts=ts, rtol=1e-12, atol=1e-14)
+    traj = sj.simulate(ball, polar_to_ball(y0s), ts[-1], ts=ts, rtol=1e-12, atol=1e-14)
+    assert np.all(np.asarray(traj.status) == np.asarray(reference.status))
+    scale = np.max(np.asarray(y0s[:, 0]))
+    np.testing.assert_allclose(traj.x, reference.x, atol=1e-8 * scale, rtol=0)
+    np.testing.assert_allclose(traj.y, reference.y, atol=1e-8 * scale, rtol=0)
+    np.testing.assert_allclose(traj.normal_force, reference.normal_force, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(
+        traj.angular_momentum, reference.angular_momentum, rtol=1e-8, atol=1e-12
+    )
+
+
+@pytest.mark.parametrize("radius", [0.0, 0.1])
+def test_a_landscape_agrees_with_a_newton_euler_reference(radius):
+    """scipy float64, from Newton–Euler with the contact forces (tests/ball_reference.py)."""
+    ts = np.linspace(0.0, 10.0, 21)
+    y0 = np.array([0.8, 0.0, 0.1, 0.5])
+    expected = reference_ball(
+        lambda x, y: landscape(x, y, exp=sympy.exp), y0, ts, radius=radius, k=K, g=G
+    )
+    model = sj.RollingBall(LANDSCAPE, k=K, g=G, radius=radius)
+    traj = sj.simulate(model, y0, ts[-1], ts=ts, rtol=1e-12, atol=1e-14)
+    assert traj.status == sj.Status.SUCCESS
+    np.testing.assert_allclose(traj.ys, expected["states"], atol=1e-8, rtol=0)
+    np.testing.assert_allclose(traj.position, expected["centre"], atol=1e-8, rtol=0)
+    np.testing.assert_allclose(traj.normal_force, expected["normal_force"], atol=1e-8)
+    np.testing.assert_allclose(traj.friction_force, expected["friction_force"], atol=1e-8)
+    np.testing.assert_allclose(traj.energy, expected["energy"], atol=1e-9)
+
+
+def _oscillation(model, y0s, periods, omegas):
+    """Max |x(t) - A cos(omega t)| / A along each start's axis over `periods`."""
+    t1 = periods * 2 * np.pi / np.min(omegas)
+    ts = np.linspace(0.0, t1, 401)
+    traj = sj.simulate(model, y0s, t1, ts=ts, rtol=1e-12, atol=1e-16)
+    errors = []
+    for i, omega in enumerate(omegas):
+        axis = 0 if y0s[i, 0] != 0 else 2
+        amplitude = y0s[i, axis]
+        expected = amplitude * np.cos(omega * ts)
+        errors.append(np.max(np.abs(np.asarray(traj.ys[i, :, axis]) - expected)) / amplitude)
+    return np.array(errors)
+
+
+def test_small_oscillations_on_an_elliptic_paraboloid():
+    """omega^2 = g a / (1 + k) along x and g b / (1 + k) along y (docs/models.md)."""
+    a, b, amplitude = 1.3, 0.45, 1e-4
+    model = sj.RollingBall(sj.Paraboloid(a, b), k=K, g=G)
+    y0s = np.array([[amplitude, 0.0, 0.0, 0.0], [0.0, 0.0, amplitude, 0.0]])
+    omegas = np.sqrt(G * np.array([a, b]) / (1 + K))
+    assert np.all(_oscillation(model, y0s, 3, omegas) < 1e-6)
+    # The same solve with the frequencies swapped is far off: the test can fail.
+    assert np.all(_oscillation(model, y0s, 3, omegas[::-1]) > 1e-1)
+
+
+BOWL_RADIUS = 2.0
+SPHERICAL_BOWL = sj.HeightField(
+    lambda x, y, R: R - jnp.sqrt(R**2 - x**2 - y**2),
+    BOWL_RADIUS,
+    domain=lambda x, y, R: 0.9 * R**2 - x**2 - y**2,
+)
+
+
+@pytest.mark.parametrize("radius", [0.0, 0.5, 1.2])
+def test_a_finite_ball_in_a_spherical_bowl_swings_with_R_minus_r(radius):
+    """omega^2 = g / ((1 + k) (R - r)): the centre moves on the sphere of radius R - r."""
+    model = sj.RollingBall(SPHERICAL_BOWL, k=K, g=G, radius=radius)
+    y0s = np.array([[1e-4, 0.0, 0.0, 0.0], [0.0, 0.0, 1e-4, 0.0]])
+    omega = np.sqrt(G / ((1 + K) * (BOWL_RADIUS - radius)))
+    assert np.all(_oscillation(model, y0s, 2, [omega, omega]) < 1e-6)
+
+
+def test_a_ball_that_no_longer_fits_stops_where_r_kappa_reaches_1():
+    """On z = (3 x^2 + y^2) / 2 the curvature along x is 3 / (1 + 9 x^2)^(3/2); a ball of radius
+    0.5 rolling down towards the floor stops where it reaches 2."""
+    model = sj.RollingBall(sj.Paraboloid(3.0, 1.0), k=K, g=G, radius=0.5)
+    traj = sj.simulate(model, jnp.array([1.0, 0.0, 0.0, 0.0]), 5.0)
+    assert traj.status == sj.Status.BALL_DOES_NOT_FIT
+    assert "two points" in traj.message
+    expected = np.sqrt((1.5 ** (2 / 3) - 1) / 9)
+    np.testing.assert_allclose(traj.y_end[0], expected, rtol=1e-9)
+    # From the floor itself it cannot start.
+    start = sj.simulate(model, jnp.array([0.0, 0.1, 0.0, 0.0]), 5.0)
+    assert start.status == sj.Status.BALL_DOES_NOT_FIT and start.t_end == 0.0
+
+
+def _grid(n, pad=1.2):
+    x, y = np.linspace(-pad, pad, n), np.linspace(-pad * 0.9, pad * 0.9, n + 3)
+    xx, yy = np.meshgrid(x, y, indexing="ij")
+    return sj.GridSurface(x, y, np.asarray(landscape(xx, yy)))
+
+
+def test_a_grid_converges_to_its_height_field_at_the_splines_order():
+    """Heights at the fourth power of the spacing, curvature at the second (interior points)."""
+    points = jnp.asarray(np.random.default_rng(0).uniform(-0.8, 0.8, (40, 2)))
+
+    def errors(n):
+        grid = _grid(n).prepared()
+        value = jax.vmap(lambda p: grid.height(*p) - LANDSCAPE.height(*p))(points)
+        hessian = jax.vmap(lambda p: grid.hessian(*p) - LANDSCAPE.hessian(*p))(points)
+        return np.max(np.abs(value)), np.max(np.abs(hessian))
+
+    coarse, fine = errors(41), errors(81)
+    orders = np.log2(np.array(coarse) / np.array(fine))
+    assert orders[0] > 3.5 and orders[1] > 1.8, orders
+    assert fine[0] < 1e-7
+
+
+def test_a_grid_solve_follows_the_height_field_and_stops_at_the_grid_edge():
+    grid = sj.RollingBall(_grid(161), k=K, g=G)
+    exact = sj.RollingBall(LANDSCAPE, k=K, g=G)
+    y0s = np.array([[0.8, 0.0, 0.1, 0.5], [0.3, 2.0, 0.0, 0.0]])  # the second runs off the grid
+    ts = np.linspace(0.0, 4.0, 9)
+    on_grid = sj.simulate(grid, y0s, ts[-1], ts=ts)
+    analytic = sj.simulate(exact, y0s[:1], ts[-1], ts=ts)
+    assert on_grid.status[0] == sj.Status.SUCCESS
+    np.testing.assert_allclose(on_grid.ys[0], analytic.ys[0], atol=1e-5)
+    assert on_grid.status[1] == sj.Status.SINGULAR
+    assert "edge" in on_grid.stop_reasons[int(on_grid.stop_index[1])]
+    np.testing.assert_allclose(on_grid.y_end[1, 0], 1.2, atol=1e-9)
+    assert np.all(np.isfinite(on_grid.y_end))
+
+
+def test_the_final_state_is_differentiable_in_the_grid_heights():
+    x, y = np.linspace(-1.5, 1.5, 7), np.linspace(-1.4, 1.4, 6)
+    xx, yy = np.meshgrid(x, y, indexing="ij")
+    heights = jnp.asarray(0.3 * xx**2 + 0.2 * yy**2)
+    y0 = jnp.array([0.5, 0.0, 0.2, 0.3])
+
+    def final_x(z):
+        model = sj.RollingBall(sj.GridSurface(x, y, z), k=K, g=G)
+        return sj.simulate(model, y0, 2.0, num_points=2, rtol=1e-12, atol=1e-14).y_end[0]
+
+    gradient = jax.grad(final_x)(heights)
+    for index in [(3, 3), (4, 3), (2, 2)]:
+        step = jnp.zeros_like(heights).at[index].set(1e-5)
+        fd = (final_x(heights + step) - final_x(heights - step)) / 2e-5
+        np.testing.assert_allclose(gradient[index], fd, rtol=1e-5, atol=1e-9)
+    assert np.any(np.abs(np.asarray(gradient)) > 1e-3)
+
+
+def test_energy_is_conserved_and_batches_are_isolated():
+    model = sj.RollingBall(LANDSCAPE, k=K, g=G, radius=0.1)
+    good = np.array([0.8, 0.0, 0.1, 0.5])
+    y0s = np.stack([good, [np.nan, 0, 0, 0], good * [1.1, 1, 1, 1]])
+    batch = sj.simulate(model, y0s, 300.0, num_points=301)
+    assert list(np.asarray(batch.status)) == [0, sj.Status.INVALID_INPUT, 0]
+    energy = np.asarray(batch.energy)
+    for row in (0, 2):
+        drift = np.max(np.abs(energy[row] - energy[row, 0])) / abs(energy[row, 0])
+        assert drift < 1e-9, drift
+    alone = sj.simulate(model, good, 300.0, num_points=301)
+    np.testing.assert_allclose(batch.ys[0], alone.ys, rtol=1e-12, atol=1e-14)
+
+
+def test_a_nan_height_is_a_status_never_a_nan_state():
+    surface = sj.HeightField(lambda x, y, p: jnp.where(x < 0.5, 0.2 * x**2, jnp.nan) + y**2)
+    traj = sj.simulate(sj.RollingBall(surface), jnp.array([0.0, 1.0, 0.0, 0.0]), 5.0)
+    assert traj.status in (sj.Status.NONFINITE, sj.Status.SINGULAR)
+    assert np.all(np.isfinite(traj.y_end)) and float(traj.y_end[0]) < 0.5
+
+
+def test_sweeps_and_fits_take_surface_paths():
+    model = sj.RollingBall(sj.Paraboloid(1.0, 0.5), k=K, g=G)
+    y0s, params = sj.sweep_grid([0.5, 0.0, 0.0, 0.2], {"surface.a": [0.5, 1.0, 2.0]}, model=model)
+    result = sj.sweep(model, y0s, 5.0, params=params, progress=False)
+    assert list(result.status) == [0, 0, 0]
+    np.testing.assert_allclose(result.rho_max, 0.5, rtol=1e-6)  # released at rest at x = 0.5
+    assert np.all(result.energy_drift < 1e-9)
+    t_obs = np.linspace(0.0, 3.0, 31)
+    truth = sj.simulate(model, y0s[0], t_obs[-1], ts=t_obs)
+    observed = np.stack([truth.x, truth.y], axis=-1)
+    guess = sj.RollingBall(sj.Paraboloid(1.3, 0.5), k=K, g=G)
+    fit = sj.fit.fit_trajectory(
+        guess, y0s[0], t_obs, observed, params=("surface.a",), fit_y0=False, progress=False
+    )
+    np.testing.assert_allclose(fit.values["surface.a"], 1.0, rtol=1e-6)
+
+
+def test_bad_values_are_refused_with_a_message():
+    with pytest.raises(ValueError, match="radius=-0.1 is not allowed"):
+        sj.RollingBall(sj.Paraboloid(), radius=-0.1)
+    with pytest.raises(ValueError, match="marble"):
+        sj.RollingBall(sj.Paraboloid(), rolling="marble")
+    with pytest.raises(ValueError, match="surface z = f"):
+        sj.RollingBall(sj.PowerSurface())
+    x = np.linspace(0, 1, 5)
+    with pytest.raises(ValueError, match="strictly increasing"):
+        sj.GridSurface(x[::-1], x, np.zeros((5, 5)))
+    with pytest.raises(ValueError, match="NaN"):
+        sj.GridSurface(x, x, np.full((5, 5), np.nan))
+    with pytest.raises(ValueError, match=r"shape \(len\(x\), len\(y\)\) = \(5, 5\)"):
+        sj.GridSurface(x, x, np.zeros((5, 4)))
+    with pytest.raises(ValueError, match="must take \\(x, y, params\\)"):
+        sj.HeightField(lambda x, y: x)
+    with pytest.raises(ValueError, match="y0 must have shape \\(4,\\)"):
+        sj.simulate(sj.RollingBall(sj.Paraboloid()), jnp.zeros(3), 1.0)
