@@ -38,7 +38,7 @@ plugins:
 nav:
   - Home: index.md
   - The paper: paper.md
-  - The model: models.md
+  - The models: models.md
   - Derivations:
       - Contact forces and statuses: contact-forces.md
       - Orbit analysis: orbit-analysis.md
@@ -51,4 +51,5 @@ nav:
       - The gravity well: notebooks/03_gravity_well_kepler.ipynb
       - Inverse design: notebooks/04_inverse_design.ipynb
       - Sweeps and the separatrix: notebooks/05_sweeps_separatrix.ipynb
+      - Beyond the paper: notebooks/06_beyond_the_paper.ipynb
   - Changelog: changelog.md

@@ -3,7 +3,9 @@
 4000 initial conditions near special case 1, vmapped, integrated to t = 100 with Dopri8 at
 rtol 1e-10, atol 1e-12 on the same dimensionless state that `sj.simulate` uses. Three vector
 fields: the library's (one linearisation of dL/dqdot, 2x2 solved in closed form), a plain
-`jax.hessian` formulation, and the paper's closed form (eqs. 21-22). The model parameters are
+`jax.hessian` formulation, and the paper's closed form (eqs. 21-22). The general model
+`RollingBall(Revolution(profile))` solves the same problem in (x, xdot, y, ydot), its raw field
+and through `simulate`, against `RollingSphere` (goal: at most 1.3x). The model parameters are
 runtime inputs of the compiled solve, as they are when a user fits or sweeps them; a second closed
 form with the parameters baked in as Python constants shows what constant folding adds (jnp.power
 with a constant integer exponent becomes multiplications). Prints JSON.
@@ -104,8 +106,23 @@ def main():
         name: functools.partial(make_solver(model, field, args.t1, 1e-10, 1e-12), params, y0s)
         for name, (field, params) in fields.items()
     }
+    # The same problem for the general model: the surface as z(x, y), the state (x, xdot, y, ydot).
+    ball = sj.RollingBall(sj.Revolution(model.surface), k=model.k, g=model.g, m=model.m)
+    rho, rhodot, phi, phidot = (y0s[:, i] for i in range(4))
+    cartesian = jnp.stack(
+        [
+            rho * jnp.cos(phi),
+            rhodot * jnp.cos(phi) - rho * phidot * jnp.sin(phi),
+            rho * jnp.sin(phi),
+            rhodot * jnp.sin(phi) + rho * phidot * jnp.cos(phi),
+        ],
+        axis=1,
+    )
+    ball_field = make_solver(ball, lambda mdl, y: mdl.vector_field(0.0, y), args.t1, 1e-10, 1e-12)
+    runs["ball_autodiff"] = functools.partial(ball_field, ball, cartesian)
     # The library's own entry point, with its stop conditions (lift-off, singular centre, ...).
     runs["simulate"] = lambda: sj.simulate(model, y0s, args.t1, num_points=2)
+    runs["simulate_ball"] = lambda: sj.simulate(ball, cartesian, args.t1, num_points=2)
     outputs = {name: jax.block_until_ready(run()) for name, run in runs.items()}  # compile
     # Round-robin repeats, so that the machine's noise falls on every field alike.
     times = {name: [] for name in runs}
@@ -115,7 +132,12 @@ def main():
             times[name].append(seconds)
     results, finals = {}, {}
     for name, out in outputs.items():
-        final, steps = (out.y_end, out.num_steps) if name == "simulate" else out
+        final, steps = (out.y_end, out.num_steps) if name.startswith("simulate") else out
+        final = np.asarray(final)
+        if name not in ("ball_autodiff", "simulate_ball"):  # (rho, phi) -> the contact's (x, y)
+            final = np.stack([final[:, 0] * np.cos(final[:, 2]), final[:, 0] * np.sin(final[:, 2])])
+        else:
+            final = np.stack([final[:, 0], final[:, 2]])
         finals[name] = np.asarray(final)
         results[name] = {
             "seconds_median": statistics.median(times[name]),
@@ -123,10 +145,11 @@ def main():
             "total_steps": int(np.sum(steps)),
         }
     results["simulate"]["statuses"] = outputs["simulate"].message
-    scale = np.max(np.abs(finals["closed_form"]), axis=0)
-    for name in finals:
+    results["simulate_ball"]["statuses"] = outputs["simulate_ball"].message
+    scale = np.max(np.abs(finals["closed_form"]))
+    for name in finals:  # the final contact position (x, y), relative to the largest |x|, |y|
         diff = np.abs(finals[name] - finals["closed_form"]) / scale
-        results[name]["max_scaled_diff_vs_closed_form"] = float(np.max(diff))
+        results[name]["max_scaled_position_diff_vs_closed_form"] = float(np.max(diff))
     base = results["closed_form"]["seconds_median"]
     report = {
         "benchmark": "eom_overhead",
@@ -146,6 +169,11 @@ def main():
         / results["closed_form_constant_exponents"]["seconds_median"],
         "ratio_simulate_over_closed_form": results["simulate"]["seconds_median"] / base,
         "goal_ratio": 1.1,
+        "ratio_ball_over_sphere_field": results["ball_autodiff"]["seconds_median"]
+        / results["autodiff"]["seconds_median"],
+        "ratio_ball_over_sphere_simulate": results["simulate_ball"]["seconds_median"]
+        / results["simulate"]["seconds_median"],
+        "goal_ratio_ball": 1.3,
     }
     print(json.dumps(report, indent=2))
 

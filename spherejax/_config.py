@@ -1,15 +1,16 @@
 """TOML configuration files of the `spherejax` command, checked key by key.
 
 Sections: [surface] kind ("power", the paper's z = a (rho - h)^n in polar coordinates, by
-default; "revolution", the same surface for a ball in (x, y); "paraboloid", z = (a x^2 + b y^2)/2;
-"grid", a height map `file`: an NPZ with arrays x, y, z or a CSV of x, y, z rows), a, h, n, b,
-file; [sphere] k, m, g, mu_static, rolling_resistance, radius (not for "power"); [drag] coeffs;
-[initial] rho, rhodot, phi, phidot ("power") or x, xdot, y, ydot (the others); [run] t1,
+default; "revolution", the same surface for a ball in (x, y); "paraboloid", z = (a x^2 + b
+y^2)/2; "grid", a height map `file`: an NPZ with arrays x, y, z or a CSV of x, y, z rows), a, h,
+n, b, file; [sphere] k, m, g, mu_static, rolling_resistance, radius (not for "power"); [drag]
+coeffs; [initial] rho, rhodot, phi, phidot ("power") or x, xdot, y, ydot (the others); [run] t1,
 num_points, rtol, atol, max_steps; [sweep] store, chunk_size, num_points, resume and
 [sweep.axes] (name = [values] or {start, stop, num}); [fit] kind ("orbit" or "trajectory"),
 params, fit_y0, steps, method, [fit.target] semi_major_axis, eccentricity, GM, periapsis_angle
-(orbit) or data (trajectory: a CSV of t, x, y[, z], relative to the config file). Any unknown key, wrong type or invalid value raises ConfigError naming the
-file, the key and what is allowed.
+(orbit) or data (trajectory: a CSV of t, x, y[, z], relative to the config file). Any unknown
+key, wrong type or invalid value raises ConfigError naming the file, the key and what is
+allowed.
 """
 
 import math

@@ -87,10 +87,14 @@ POLAR_VALIDITY_STOPS = (
 FIT_STOP = Stop(
     _ball_fits,
     Status.BALL_DOES_NOT_FIT,
-    "the ball's radius reached a principal radius of curvature of the surface, where it would "
-    "touch at two points",
+    "the ball's radius reached a principal radius of curvature of the surface",
 )
 BALL_VALIDITY_STOPS = (STEEPNESS_STOP, DOMAIN_EDGE_STOP, FIT_STOP)
+FIT_TOLERANCE = 1e-4
+"""A solve whose step size collapses where 1 - r kappa <= FIT_TOLERANCE has reached the radius
+of curvature: there the contact point's speed diverges (the centre's does not), so the steps
+collapse before the event fires; the contact point is then within about FIT_TOLERANCE / kappa'
+of the true stop."""
 EDGE_TOLERANCE = 1e-8
 """A solve whose step size collapses within this distance (relative to rho0) of the domain's
 edge has reached the edge: every step beyond it met the NaN of the undefined surface, so the

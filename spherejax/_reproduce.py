@@ -11,7 +11,6 @@ import time
 import numpy as np
 
 from . import cases, plot
-from ._abstract_model import relative_energy_change
 from ._integrate import simulate_to_end
 from ._trajectory import Trajectory
 
@@ -35,16 +34,19 @@ VERDICTS = {
 
 
 def trajectory_summary(traj: Trajectory) -> dict:
-    """Status, time reached, steps, rho range and the largest relative change of E and L_z."""
-    lz, rho = np.asarray(traj.angular_momentum), np.asarray(traj.rho)
+    """Status, time reached, steps, the range of the contact's distance rho from the vertical
+    axis and the largest relative change of E (the model's own summaries, as in a sweep) and of
+    L_z."""
+    lz = np.asarray(traj.angular_momentum)
     keep = np.isfinite(lz)
+    summary = traj.model.prepared().summaries(traj.ys[0], traj.ys)
     return {
         "status": traj.message,
         "t_end": float(traj.t_end),
         "num_steps": int(traj.num_steps),
-        "rho_min": float(np.nanmin(rho)),
-        "rho_max": float(np.nanmax(rho)),
-        "energy_drift_relative": float(relative_energy_change(traj.model, traj.ys[0], traj.ys)),
+        "rho_min": float(summary["rho_min"]),
+        "rho_max": float(summary["rho_max"]),
+        "energy_drift_relative": float(summary["energy_drift"]),
         "angular_momentum_drift_relative": float(
             np.max(np.abs(lz[keep] - lz[0])) / (abs(lz[0]) or 1.0)
         ),

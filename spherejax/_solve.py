@@ -15,7 +15,15 @@ import numpy as np
 
 from ._abstract_model import AbstractModel
 from ._checks import concrete_values
-from ._events import DOMAIN_EDGE_STOP, EDGE_TOLERANCE, Event, all_stops, initial_status
+from ._events import (
+    DOMAIN_EDGE_STOP,
+    EDGE_TOLERANCE,
+    FIT_STOP,
+    FIT_TOLERANCE,
+    Event,
+    all_stops,
+    initial_status,
+)
 from ._params import with_parameters
 from ._status import Status
 from ._types import Array, ArrayLike, Float, Scalar
@@ -170,6 +178,13 @@ def _solve_one(
     at_edge = (status == Status.NONFINITE) & finite & (margin <= EDGE_TOLERANCE * scales[0])
     status = jnp.where(at_edge, Status.SINGULAR, status)
     stop_index = jnp.where(at_edge, stops.index(DOMAIN_EDGE_STOP), stop_index)
+    if FIT_STOP in stops:
+        # As a ball nears a radius of curvature the contact point's speed diverges like the
+        # inverse square root of the time left, so the steps collapse just before the stop.
+        near_fit = (status == Status.NONFINITE) & finite
+        near_fit = near_fit & (model.fit_margin(y_end) <= FIT_TOLERANCE)
+        status = jnp.where(near_fit, Status.BALL_DOES_NOT_FIT, status)
+        stop_index = jnp.where(near_fit, stops.index(FIT_STOP), stop_index)
     return samples, status, t_end, sol.stats["num_steps"], y_end, stop_index
 
 

@@ -21,10 +21,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import analysis
+from ._abstract_model import AbstractModel
 from ._integrate import simulate
 from ._model import RollingSphere
 from ._optimise import Parametrisation, adam, levenberg_marquardt
 from ._params import with_parameters
+from ._solve import SolveOptions
 from ._types import ArrayLike
 from .kepler import KeplerOrbit
 
@@ -44,7 +46,7 @@ class FitResult:
     in a singular direction, empty when the covariance is regular).
     """
 
-    model: RollingSphere
+    model: AbstractModel
     y0: np.ndarray
     values: dict
     loss: float
@@ -99,7 +101,21 @@ def _result(setup, outcome, final_residuals, **extra) -> FitResult:
     )  # fmt: skip
 
 
-def _orbit_residuals(setup: Parametrisation, target: KeplerOrbit, revolutions, num_points):
+FIT_TOLERANCES = {"rtol": 1e-11, "atol": 1e-13}
+"""The default ODE tolerances of a fit's solves (tighter than simulate's, for clean Jacobians)."""
+
+
+def _solve(options: SolveOptions | None, adjoint) -> dict:
+    """simulate's keywords for `options` (default FIT_TOLERANCES) with the optimiser's adjoint."""
+    options = SolveOptions(**FIT_TOLERANCES) if options is None else options
+    if not isinstance(options, SolveOptions):
+        raise ValueError(f"solve_options must be an sj.SolveOptions, got {type(options).__name__}.")
+    return dict(rtol=options.rtol, atol=options.atol, max_steps=options.max_steps, adjoint=adjoint)
+
+
+def _orbit_residuals(
+    setup: Parametrisation, target: KeplerOrbit, revolutions, num_points, solve_options
+):
     """residuals(adjoint) -> (u -> residual vector) for `fit_to_orbit`.
 
     A Kepler orbit keeps its energy (vis-viva) and its eccentricity (Laplace-Runge-Lenz)
@@ -112,7 +128,7 @@ def _orbit_residuals(setup: Parametrisation, target: KeplerOrbit, revolutions, n
     def residuals(adjoint):
         def fn(u):
             m, start = setup.unpack(u)
-            traj = simulate(m, start, ts[-1], ts=ts, rtol=1e-11, atol=1e-13, adjoint=adjoint)
+            traj = simulate(m, start, ts[-1], ts=ts, **_solve(solve_options, adjoint))
             reached = jnp.isfinite(traj.rho)
             rho = _masked(traj.rho, reached, 1.0)
             rhodot, phi = _masked(traj.rhodot, reached, 0.0), _masked(traj.phi, reached, 0.0)
@@ -153,6 +169,7 @@ def fit_to_orbit(
     learning_rate: float = 0.02,
     gradient: str = "reverse",
     progress: bool = True,
+    solve_options: SolveOptions | None = None,
 ) -> FitResult:
     """Fit surface parameters (and optionally y0) so that the orbit is the target ellipse.
 
@@ -166,7 +183,9 @@ def fit_to_orbit(
     **Arguments:** `model`, `y0` (start: e.g. `target.periapsis_state()`); `target`, a
     `kepler.KeplerOrbit`; `params`, paths to fit; `fit_y0`; `steps`, the most optimiser steps;
     `method` "lm" or "adam"; `loss_tol`, the loss below which the target counts as reached;
-    `rtol`, `atol`, the optimiser's tolerances; `learning_rate`, `gradient` for Adam.
+    `rtol`, `atol`, the optimiser's tolerances; `learning_rate`, `gradient` for Adam;
+    `solve_options`, the ODE tolerances and step budget of every solve (`sj.SolveOptions`;
+    default rtol 1e-11, atol 1e-13; the optimiser chooses the adjoint).
 
     **Returns:** a `FitResult`; `converged` is False, with the reason, when the optimiser did
     not converge or the loss stayed above `loss_tol`.
@@ -174,7 +193,7 @@ def fit_to_orbit(
     if not isinstance(target, KeplerOrbit):
         raise ValueError(f"target must be a kepler.KeplerOrbit, got {type(target).__name__}.")
     setup = Parametrisation.build(model, y0, params, _state_names(model, fit_y0))
-    residuals = _orbit_residuals(setup, target, revolutions, num_points)
+    residuals = _orbit_residuals(setup, target, revolutions, num_points, solve_options)
     outcome = _optimise(
         setup, residuals, method=method, steps=steps, rtol=rtol, atol=atol,
         learning_rate=learning_rate, progress=progress, gradient=gradient,
@@ -222,12 +241,12 @@ def _covariance(jacobian: np.ndarray, residual: np.ndarray, names: list[str]):
     return noise**2 * inverse / np.outer(norms, norms), noise, ()
 
 
-def _position_residuals(t_obs, observed):
+def _position_residuals(t_obs, observed, solve_options):
     """(model, y0, adjoint) -> simulated minus observed positions, flattened."""
     penalty = jnp.max(jnp.abs(observed))
 
     def positions(m, start, adjoint):
-        traj = simulate(m, start, t_obs[-1], ts=t_obs, rtol=1e-11, atol=1e-13, adjoint=adjoint)
+        traj = simulate(m, start, t_obs[-1], ts=t_obs, **_solve(solve_options, adjoint))
         xyz = jnp.stack([traj.x, traj.y, traj.z], axis=-1)[:, : observed.shape[1]]
         reached = jnp.isfinite(xyz)
         return jnp.where(reached, _masked(xyz, reached, 0.0) - observed, penalty).ravel()
@@ -236,7 +255,7 @@ def _position_residuals(t_obs, observed):
 
 
 def fit_trajectory(
-    model: RollingSphere,
+    model: AbstractModel,
     y0: ArrayLike,
     t_obs: ArrayLike,
     xy_obs: ArrayLike,
@@ -250,6 +269,7 @@ def fit_trajectory(
     learning_rate: float = 0.02,
     gradient: str = "reverse",
     progress: bool = True,
+    solve_options: SolveOptions | None = None,
 ) -> FitResult:
     """Identify surface, drag and initial state from observed positions (x, y[, z]) at t_obs.
 
@@ -259,8 +279,10 @@ def fit_trajectory(
     dynamics, so a selection such as ("g", "k") has a singular covariance: it is reported in
     `degenerate` and the message, with NaN standard errors, instead of meaningless numbers.
 
-    **Arguments:** `model`, `y0` (the starting guess); `t_obs` (T,) from t0 = 0; `xy_obs`
-    (T, 2) or (T, 3); `params`; `fit_y0` (True: all four components); `steps`; `method`.
+    **Arguments:** `model` (any `AbstractModel`: observed positions are the centre's), `y0`
+    (the starting guess); `t_obs` (T,) from t0 = 0; `xy_obs` (T, 2) or (T, 3); `params` (paths
+    such as "surface.a", "surface.params", "surface.z"); `fit_y0` (True: every component);
+    `steps`; `method`; `solve_options` as for `fit_to_orbit`.
 
     **Returns:** a `FitResult` with `stderr`, `covariance`, `noise` and `degenerate`.
     """
@@ -272,7 +294,7 @@ def fit_trajectory(
             f"{observed.shape}."
         )
     setup = Parametrisation.build(model, y0, params, _state_names(model, fit_y0))
-    positions = _position_residuals(t_obs, observed)
+    positions = _position_residuals(t_obs, observed, solve_options)
 
     def residuals(adjoint):
         return lambda u: positions(*setup.unpack(u), adjoint)

@@ -7,6 +7,7 @@ and rates against time (Figs. 15-16), energies (Fig. 29), the normal force (Figs
 
 import shutil
 
+import jax
 import jax.numpy as jnp
 import matplotlib
 import numpy as np
@@ -14,9 +15,9 @@ from matplotlib import animation
 from matplotlib.figure import Figure
 
 from . import analysis
+from ._model import RollingSphere
 from ._status import NUMERICAL_FAILURES, OUTCOME_WORDS, Status
 from ._trajectory import Trajectory
-from ._types import STATE_NAMES
 
 
 def _finite(traj: Trajectory, *fields: str) -> list[np.ndarray]:
@@ -57,11 +58,32 @@ def orbit_xy(traj: Trajectory, title: str | None = None) -> Figure:
     ax.plot(x, y, lw=0.8, color="C0")
     _start_and_end(ax, traj, x, y)
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel(r"$x = \rho\cos\varphi$ [m]")
-    ax.set_ylabel(r"$y = \rho\sin\varphi$ [m]")
+    polar = isinstance(traj.model, RollingSphere)
+    ax.set_xlabel(r"$x = \rho\cos\varphi$ [m]" if polar else "x of the centre [m]")
+    ax.set_ylabel(r"$y = \rho\sin\varphi$ [m]" if polar else "y of the centre [m]")
     _title(ax, traj, title, "x-y orbit")
     fig.legend(loc="outside lower center", ncols=2, frameon=False)
     return fig
+
+
+def _surface_patch(traj: Trajectory, resolution: int):
+    """The surface around the path: a ring about the axis for the paper's model, a rectangle
+    about the contact points for a ball (NaN off the surface's domain)."""
+    if isinstance(traj.model, RollingSphere):
+        return _surface_ring(traj, _finite(traj, "rho")[0], resolution)
+    surface = traj.model.surface
+    contact = np.asarray(traj.ys)[:, 0::2]
+    contact = contact[np.all(np.isfinite(contact), axis=1)]
+    low, high = contact.min(axis=0), contact.max(axis=0)
+    pad = np.maximum(0.15 * (high - low), 0.1 * np.max(np.abs(contact)) + 1e-12)
+    axes = [
+        np.linspace(lo - p, hi + p, resolution) for lo, hi, p in zip(low, high, pad, strict=True)
+    ]
+    grid_x, grid_y = np.meshgrid(*axes)
+    heights = jax.vmap(jax.vmap(surface.prepared().height))(
+        jnp.asarray(grid_x), jnp.asarray(grid_y)
+    )
+    return grid_x, grid_y, np.asarray(heights)
 
 
 def _surface_ring(traj: Trajectory, rho: np.ndarray, resolution: int):
@@ -80,11 +102,11 @@ def _surface_ring(traj: Trajectory, rho: np.ndarray, resolution: int):
 def trajectory_3d(traj: Trajectory, title: str | None = None, resolution: int = 60) -> Figure:
     """The path drawn on the surface shaded by height (with a colour bar), like the paper's
     Figs. 8-14. Returns the figure."""
-    x, y, z, rho = _finite(traj, "x", "y", "z", "rho")
+    x, y, z = _finite(traj, "x", "y", "z")
     fig = Figure(figsize=(6.4, 5.2), layout="constrained")
     ax = fig.add_subplot(projection="3d")
     shaded = ax.plot_surface(
-        *_surface_ring(traj, rho, resolution), cmap=matplotlib.colormaps["viridis"],
+        *_surface_patch(traj, resolution), cmap=matplotlib.colormaps["viridis"],
         alpha=0.45, linewidth=0, antialiased=False,
     )  # fmt: skip
     ax.plot(x, y, z, color="C3", lw=1.0)
@@ -122,10 +144,26 @@ def keplerian_deviation(
     return fig
 
 
+STATE_LABELS = {
+    "rho": r"$\rho$ [m]",
+    "rhodot": r"$\dot\rho$ [m/s]",
+    "phi": r"$\varphi$ [rad]",
+    "phidot": r"$\dot\varphi$ [rad/s]",
+    "x": "contact x [m]",
+    "xdot": r"$\dot x$ [m/s]",
+    "y": "contact y [m]",
+    "ydot": r"$\dot y$ [m/s]",
+}
+
+
 def coordinates(traj: Trajectory, title: str | None = None) -> Figure:
-    """rho, rhodot, phi and phidot against time, like the paper's Figs. 15-16."""
-    t, *values = _finite(traj, "t", *STATE_NAMES)
-    labels = (r"$\rho$ [m]", r"$\dot\rho$ [m/s]", r"$\varphi$ [rad]", r"$\dot\varphi$ [rad/s]")
+    """The state against time: rho, rhodot, phi and phidot like the paper's Figs. 15-16, or a
+    ball's contact x, xdot, y, ydot."""
+    _finite(traj, "t")  # one trajectory only
+    states = np.asarray(traj.ys)
+    keep = np.all(np.isfinite(states), axis=1)
+    t, values = np.asarray(traj.t)[keep], states[keep].T
+    labels = [STATE_LABELS.get(name, name) for name in traj.model.state_names]
     fig = Figure(figsize=(8, 6), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True)
     for ax, value, label in zip(axes.flat, values, labels, strict=True):
@@ -300,11 +338,11 @@ def animate(traj: Trajectory, path, frames: int = 150, fps: int = 25) -> Figure:
         writer = animation.PillowWriter(fps=fps)
     else:
         raise ValueError(f"animate writes .gif or .mp4, got {path!r}.")
-    t, x, y, z, rho = _finite(traj, "t", "x", "y", "z", "rho")
+    t, x, y, z = _finite(traj, "t", "x", "y", "z")
     times = _frame_times(traj, frames)
     fig = Figure(figsize=(4.8, 4.2), dpi=72, layout="constrained")
     ax = fig.add_subplot(projection="3d")
-    ax.plot_surface(*_surface_ring(traj, rho, 30), color="0.75", alpha=0.4, linewidth=0)
+    ax.plot_surface(*_surface_patch(traj, 30), color="0.75", alpha=0.4, linewidth=0)
     keep = t <= times[-1]
     ax.plot(x[keep], y[keep], z[keep], color="C0", lw=0.6, alpha=0.5)
     (trail,) = ax.plot([], [], [], color="C3", lw=1.5)

@@ -63,33 +63,42 @@ def _kinematics(height, radius):
     r = float(radius)
     d1 = [sp.diff(f, v) for v in (_X, _Y)]
     d2 = [sp.diff(f, _X, 2), sp.diff(f, _X, _Y), sp.diff(f, _Y, 2)]
-    d3 = ([sp.diff(f, *([_X] * (3 - j) + [_Y] * j)) for j in range(4)]
-          if r > 0 else [sp.Integer(0)] * 4)          # f_xxx, f_xxy, f_xyy, f_yyy
+    d3 = (
+        [sp.diff(f, *([_X] * (3 - j) + [_Y] * j)) for j in range(4)]
+        if r > 0
+        else [sp.Integer(0)] * 4
+    )  # f_xxx, f_xxy, f_xyy, f_yyy
     fn = sp.lambdify((_X, _Y), [f] + d1 + d2 + d3, modules="numpy", cse=True)
 
     def kin(x, y, xd, yd):
         f0, fx, fy, fxx, fxy, fyy, a, b, c3, d = (float(v) for v in fn(x, y))
-        H = np.array([[fxx, fxy], [fxy, fyy]])              # f_ij
+        H = np.array([[fxx, fxy], [fxy, fyy]])  # f_ij
         T = np.array([[[a, b], [b, c3]], [[b, c3], [c3, d]]])  # f_ijl
-        u = np.array([-fx, -fy, 1.0])                       # n = u / s
+        u = np.array([-fx, -fy, 1.0])  # n = u / s
         s = np.sqrt(u @ u)
         n = u / s
         ui = np.zeros((2, 3))
-        ui[:, :2] = -H                                       # d_i u
+        ui[:, :2] = -H  # d_i u
         uij = np.zeros((2, 2, 3))
-        uij[:, :, :2] = -T                                   # d_i d_j u
+        uij[:, :, :2] = -T  # d_i d_j u
         si = ui @ u / s
         sij = (ui @ ui.T + uij @ u) / s - np.outer(si, si) / s
         ni = ui / s - np.outer(si, u) / s**2
-        nij = (uij / s - (ui[:, None, :] * si[None, :, None]
-                          + ui[None, :, :] * si[:, None, None]
-                          + sij[:, :, None] * u) / s**2
-               + 2.0 * np.einsum("i,j,k->ijk", si, si, u) / s**3)
-        pi = np.array([[1.0, 0.0, fx], [0.0, 1.0, fy]])      # d_i p
-        J = (pi + r * ni).T                                  # 3 x 2, tangent
+        nij = (
+            uij / s
+            - (
+                ui[:, None, :] * si[None, :, None]
+                + ui[None, :, :] * si[:, None, None]
+                + sij[:, :, None] * u
+            )
+            / s**2
+            + 2.0 * np.einsum("i,j,k->ijk", si, si, u) / s**3
+        )
+        pi = np.array([[1.0, 0.0, fx], [0.0, 1.0, fy]])  # d_i p
+        J = (pi + r * ni).T  # 3 x 2, tangent
         qd = np.array([xd, yd])
         h = r * np.einsum("i,j,ijk->k", qd, qd, nij)
-        h[2] += qd @ H @ qd                                  # d_i d_j p = f_ij e_z
+        h[2] += qd @ H @ qd  # d_i d_j p = f_ij e_z
         return np.array([x, y, f0]) + r * n, n, J, h
 
     _CACHE[key] = kin
@@ -132,8 +141,7 @@ def reference_ball(height, y0, ts, *, radius=0.0, k=0.4, g=1.0, m=1.0):
     if len(ts) == 1:
         states = y0[None, :]
     else:
-        sol = solve_ivp(rhs, (0.0, ts[-1]), y0, method="DOP853", t_eval=ts,
-                        rtol=1e-12, atol=1e-13)
+        sol = solve_ivp(rhs, (0.0, ts[-1]), y0, method="DOP853", t_eval=ts, rtol=1e-12, atol=1e-13)
         if not sol.success:
             raise RuntimeError(sol.message)
         states = sol.y.T
@@ -153,6 +161,10 @@ def reference_ball(height, y0, ts, *, radius=0.0, k=0.4, g=1.0, m=1.0):
         normal[i] = N
         friction[i] = np.linalg.norm(F)
         energy[i] = 0.5 * m * (1.0 + k) * (v_c @ v_c) + m * g * c[2]
-    return {"states": np.array(states), "centre": centre,
-            "normal_force": normal, "friction_force": friction,
-            "energy": energy}
+    return {
+        "states": np.array(states),
+        "centre": centre,
+        "normal_force": normal,
+        "friction_force": friction,
+        "energy": energy,
+    }

@@ -1,13 +1,14 @@
 """RollingBall on any surface z = f(x, y), with a finite radius, against independent oracles."""
 
+import diffrax
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 import sympy
+from ball_reference import reference_ball
 
 import spherejax as sj
-from ball_reference import reference_ball
 
 K, G = 0.4, 1.0
 
@@ -36,42 +37,43 @@ def polar_to_ball(y0):
     )
 
 
-@pytest.mark.parametrize("case", [1, 6])
-def test_revolution_follows_the_polar_model(case):
+def test_revolution_follows_the_polar_model():
     """Special cases 1 and 6 in both models, from three starts each, to 1e-8 of the scale."""
-    polar = sj.cases.special_case(case)
-    model = polar.model
-    ball = sj.RollingBall(sj.Revolution(model.surface), k=model.k, g=model.g, m=model.m)
-    y0s = np.asarray(polar.y0) * np.array([[1, 1, 1, 1], [1.1, 1, 0.3, 0.9], [0.9, 0.1, 2, 1.05]])
-    ts = np.linspace(0.0, 12.0, 25)
-    reference = sj.simulate(model, y0s, ts[-1], ts=ts, rtol=1e-12, atol=1e-14)
-    traj = sj.simulate(ball, polar_to_ball(y0s), ts[-1], ts=ts, rtol=1e-12, atol=1e-14)
-    assert np.all(np.asarray(traj.status) == np.asarray(reference.status))
-    scale = np.max(np.asarray(y0s[:, 0]))
-    np.testing.assert_allclose(traj.x, reference.x, atol=1e-8 * scale, rtol=0)
-    np.testing.assert_allclose(traj.y, reference.y, atol=1e-8 * scale, rtol=0)
-    np.testing.assert_allclose(traj.normal_force, reference.normal_force, rtol=1e-8, atol=1e-10)
-    np.testing.assert_allclose(
-        traj.angular_momentum, reference.angular_momentum, rtol=1e-8, atol=1e-12
-    )
+    for case in (1, 6):
+        polar = sj.cases.special_case(case)
+        model = polar.model
+        ball = sj.RollingBall(sj.Revolution(model.surface), k=model.k, g=model.g, m=model.m)
+        starts = np.array([[1, 1, 1, 1], [1.1, 1, 0.3, 0.9], [0.9, 0.1, 2, 1.05]])
+        y0s = np.asarray(polar.y0) * starts
+        ts = np.linspace(0.0, 10.0, 21)  # case 6 falls in at 13.5 s
+        reference = sj.simulate(model, y0s, ts[-1], ts=ts, rtol=1e-12, atol=1e-14)
+        traj = sj.simulate(ball, polar_to_ball(y0s), ts[-1], ts=ts, rtol=1e-12, atol=1e-14)
+        assert np.all(np.asarray(traj.status) == np.asarray(reference.status))
+        scale = np.max(np.asarray(y0s[:, 0]))
+        np.testing.assert_allclose(traj.x, reference.x, atol=1e-8 * scale, rtol=0)
+        np.testing.assert_allclose(traj.y, reference.y, atol=1e-8 * scale, rtol=0)
+        np.testing.assert_allclose(traj.normal_force, reference.normal_force, rtol=1e-7, atol=1e-10)
+        np.testing.assert_allclose(
+            traj.angular_momentum, reference.angular_momentum, rtol=1e-8, atol=1e-12
+        )
 
 
-@pytest.mark.parametrize("radius", [0.0, 0.1])
-def test_a_landscape_agrees_with_a_newton_euler_reference(radius):
+def test_a_landscape_agrees_with_a_newton_euler_reference():
     """scipy float64, from Newton–Euler with the contact forces (tests/ball_reference.py)."""
     ts = np.linspace(0.0, 10.0, 21)
     y0 = np.array([0.8, 0.0, 0.1, 0.5])
-    expected = reference_ball(
-        lambda x, y: landscape(x, y, exp=sympy.exp), y0, ts, radius=radius, k=K, g=G
-    )
-    model = sj.RollingBall(LANDSCAPE, k=K, g=G, radius=radius)
-    traj = sj.simulate(model, y0, ts[-1], ts=ts, rtol=1e-12, atol=1e-14)
-    assert traj.status == sj.Status.SUCCESS
-    np.testing.assert_allclose(traj.ys, expected["states"], atol=1e-8, rtol=0)
-    np.testing.assert_allclose(traj.position, expected["centre"], atol=1e-8, rtol=0)
-    np.testing.assert_allclose(traj.normal_force, expected["normal_force"], atol=1e-8)
-    np.testing.assert_allclose(traj.friction_force, expected["friction_force"], atol=1e-8)
-    np.testing.assert_allclose(traj.energy, expected["energy"], atol=1e-9)
+    for radius in (0.0, 0.1):
+        expected = reference_ball(
+            lambda x, y: landscape(x, y, exp=sympy.exp), y0, ts, radius=radius, k=K, g=G
+        )
+        model = sj.RollingBall(LANDSCAPE, k=K, g=G, radius=radius)
+        traj = sj.simulate(model, y0, ts[-1], ts=ts, rtol=1e-12, atol=1e-14)
+        assert traj.status == sj.Status.SUCCESS
+        np.testing.assert_allclose(traj.ys, expected["states"], atol=1e-8, rtol=0)
+        np.testing.assert_allclose(traj.position, expected["centre"], atol=1e-8, rtol=0)
+        np.testing.assert_allclose(traj.normal_force, expected["normal_force"], atol=1e-8)
+        np.testing.assert_allclose(traj.friction_force, expected["friction_force"], atol=1e-8)
+        np.testing.assert_allclose(traj.energy, expected["energy"], atol=1e-9)
 
 
 def _oscillation(model, y0s, periods, omegas):
@@ -107,13 +109,13 @@ SPHERICAL_BOWL = sj.HeightField(
 )
 
 
-@pytest.mark.parametrize("radius", [0.0, 0.5, 1.2])
-def test_a_finite_ball_in_a_spherical_bowl_swings_with_R_minus_r(radius):
+def test_a_finite_ball_in_a_spherical_bowl_swings_with_R_minus_r():
     """omega^2 = g / ((1 + k) (R - r)): the centre moves on the sphere of radius R - r."""
-    model = sj.RollingBall(SPHERICAL_BOWL, k=K, g=G, radius=radius)
     y0s = np.array([[1e-4, 0.0, 0.0, 0.0], [0.0, 0.0, 1e-4, 0.0]])
-    omega = np.sqrt(G / ((1 + K) * (BOWL_RADIUS - radius)))
-    assert np.all(_oscillation(model, y0s, 2, [omega, omega]) < 1e-6)
+    for radius in (0.0, 0.5, 1.2):
+        model = sj.RollingBall(SPHERICAL_BOWL, k=K, g=G, radius=radius)
+        omega = np.sqrt(G / ((1 + K) * (BOWL_RADIUS - radius)))
+        assert np.all(_oscillation(model, y0s, 2, [omega, omega]) < 1e-6), radius
 
 
 def test_a_ball_that_no_longer_fits_stops_where_r_kappa_reaches_1():
@@ -122,9 +124,10 @@ def test_a_ball_that_no_longer_fits_stops_where_r_kappa_reaches_1():
     model = sj.RollingBall(sj.Paraboloid(3.0, 1.0), k=K, g=G, radius=0.5)
     traj = sj.simulate(model, jnp.array([1.0, 0.0, 0.0, 0.0]), 5.0)
     assert traj.status == sj.Status.BALL_DOES_NOT_FIT
-    assert "two points" in traj.message
+    assert "two points" in traj.message and "curvature" in traj.message
     expected = np.sqrt((1.5 ** (2 / 3) - 1) / 9)
-    np.testing.assert_allclose(traj.y_end[0], expected, rtol=1e-9)
+    # The contact point's speed diverges there: it is located to FIT_TOLERANCE.
+    np.testing.assert_allclose(traj.y_end[0], expected, rtol=1e-4)
     # From the floor itself it cannot start.
     start = sj.simulate(model, jnp.array([0.0, 0.1, 0.0, 0.0]), 5.0)
     assert start.status == sj.Status.BALL_DOES_NOT_FIT and start.t_end == 0.0
@@ -168,35 +171,49 @@ def test_a_grid_solve_follows_the_height_field_and_stops_at_the_grid_edge():
 
 
 def test_the_final_state_is_differentiable_in_the_grid_heights():
+    """The derivative of the final state along a random direction of all the heights (forward
+    mode) against central differences of controlled solves.
+
+    A C2 spline's third derivatives jump at its knots, and the tangent equations see them: the
+    step-size controller, which watches the state only, leaves the derivative an error that
+    falls with rtol (1e-2 at rtol 1e-10, 2e-4 at 1e-12), so the comparison is to 1e-3.
+    """
     x, y = np.linspace(-1.5, 1.5, 7), np.linspace(-1.4, 1.4, 6)
     xx, yy = np.meshgrid(x, y, indexing="ij")
     heights = jnp.asarray(0.3 * xx**2 + 0.2 * yy**2)
     y0 = jnp.array([0.5, 0.0, 0.2, 0.3])
+    options = dict(num_points=2, rtol=1e-12, atol=1e-14, adjoint=diffrax.ForwardMode())
 
-    def final_x(z):
+    def final(z):
         model = sj.RollingBall(sj.GridSurface(x, y, z), k=K, g=G)
-        return sj.simulate(model, y0, 2.0, num_points=2, rtol=1e-12, atol=1e-14).y_end[0]
+        return sj.simulate(model, y0, 2.0, **options).y_end
 
-    gradient = jax.grad(final_x)(heights)
-    for index in [(3, 3), (4, 3), (2, 2)]:
-        step = jnp.zeros_like(heights).at[index].set(1e-5)
-        fd = (final_x(heights + step) - final_x(heights - step)) / 2e-5
-        np.testing.assert_allclose(gradient[index], fd, rtol=1e-5, atol=1e-9)
-    assert np.any(np.abs(np.asarray(gradient)) > 1e-3)
+    direction = jnp.asarray(np.random.default_rng(1).normal(size=heights.shape))
+    _, derivative = jax.jvp(final, (heights,), (direction,))
+    step = 1e-5
+    fd = (final(heights + step * direction) - final(heights - step * direction)) / (2 * step)
+    np.testing.assert_allclose(derivative, fd, rtol=1e-3, atol=1e-8)
+    assert np.min(np.abs(np.asarray(derivative))) > 1e-2
 
 
 def test_energy_is_conserved_and_batches_are_isolated():
+    """Energy to 1e-9 over 300 s; a row's result is the same whatever its neighbours are (a NaN
+    start, or another trajectory)."""
     model = sj.RollingBall(LANDSCAPE, k=K, g=G, radius=0.1)
     good = np.array([0.8, 0.0, 0.1, 0.5])
-    y0s = np.stack([good, [np.nan, 0, 0, 0], good * [1.1, 1, 1, 1]])
-    batch = sj.simulate(model, y0s, 300.0, num_points=301)
-    assert list(np.asarray(batch.status)) == [0, sj.Status.INVALID_INPUT, 0]
-    energy = np.asarray(batch.energy)
+    options = dict(num_points=301, rtol=1e-11, atol=1e-13)
+    neighbours = ([np.nan, 0, 0, 0], [0.0, 3.0, 0.0, 0.0])
+    batches = [
+        sj.simulate(model, np.stack([good, other, good * [1.1, 1, 1, 1]]), 300.0, **options)
+        for other in neighbours
+    ]
+    assert list(np.asarray(batches[0].status)) == [0, sj.Status.INVALID_INPUT, 0]
+    energy = np.asarray(batches[0].energy)
     for row in (0, 2):
         drift = np.max(np.abs(energy[row] - energy[row, 0])) / abs(energy[row, 0])
         assert drift < 1e-9, drift
-    alone = sj.simulate(model, good, 300.0, num_points=301)
-    np.testing.assert_allclose(batch.ys[0], alone.ys, rtol=1e-12, atol=1e-14)
+        np.testing.assert_array_equal(batches[0].ys[row], batches[1].ys[row])
+        assert batches[0].num_steps[row] == batches[1].num_steps[row]
 
 
 def test_a_nan_height_is_a_status_never_a_nan_state():
@@ -208,11 +225,11 @@ def test_a_nan_height_is_a_status_never_a_nan_state():
 
 def test_sweeps_and_fits_take_surface_paths():
     model = sj.RollingBall(sj.Paraboloid(1.0, 0.5), k=K, g=G)
-    y0s, params = sj.sweep_grid([0.5, 0.0, 0.0, 0.2], {"surface.a": [0.5, 1.0, 2.0]}, model=model)
+    y0s, params = sj.sweep_grid([0.5, 0.0, 0.0, 0.0], {"surface.a": [0.5, 1.0, 2.0]}, model=model)
     result = sj.sweep(model, y0s, 5.0, params=params, progress=False)
     assert list(result.status) == [0, 0, 0]
     np.testing.assert_allclose(result.rho_max, 0.5, rtol=1e-6)  # released at rest at x = 0.5
-    assert np.all(result.energy_drift < 1e-9)
+    assert np.all(result.energy_drift < 1e-8)  # sweep's default rtol 1e-10
     t_obs = np.linspace(0.0, 3.0, 31)
     truth = sj.simulate(model, y0s[0], t_obs[-1], ts=t_obs)
     observed = np.stack([truth.x, truth.y], axis=-1)

@@ -50,7 +50,7 @@ def test_simulate_a_case_with_every_output(tmp_path, capsys):
     # Samples follow the solution up to the lift-off, and the CSV has a plain header of every
     # quantity, so pandas reads it as it is.
     table = pandas.read_csv(tmp_path / "run.csv")
-    assert list(table.columns) == ["t", *sj.RollingSphere.observables]
+    assert list(table.columns) == ["t", *spherejax.RollingSphere.observables]
     assert len(table) == 101 and np.all(np.isfinite(table.to_numpy()))
     assert table["t"].iloc[-1] == pytest.approx(0.3507654, abs=1e-6)
     assert (tmp_path / "run.png").stat().st_size > 10_000
@@ -65,7 +65,7 @@ def test_simulate_writes_npz_and_netcdf_with_every_quantity(tmp_path, capsys, su
     assert cli.main(argv) == 0
     if suffix == ".npz":
         data = np.load(out, allow_pickle=False)
-        assert set(data.files) >= {"t", *sj.RollingSphere.observables, "status", "t_end"}
+        assert set(data.files) >= {"t", *spherejax.RollingSphere.observables, "status", "t_end"}
         energy = data["energy"]
     else:
         data = xarray.open_dataset(out)
@@ -170,7 +170,29 @@ def test_fit_sample_configs(examples, capsys, name, tmp_path):
 
 BASE_CONFIG = {"surface": "a = 1", "initial": "rho = 1.0\nphidot = 1.0", "run": "t1 = 1.0"}
 BAD_CONFIGS = {
-    "unknown key": ({"surface": "a = 1\nq = 2"}, "unknown key surface.q; allowed: a, h, n"),
+    "unknown key": (
+        {"surface": "a = 1\nq = 2"},
+        "unknown key surface.q; allowed: kind, a, h, n, b, file",
+    ),
+    "unknown surface kind": ({"surface": 'kind = "cone"'}, "surface.kind = 'cone' must be"),
+    "a key of another kind": (
+        {"surface": 'kind = "paraboloid"\na = 1\nn = 2'},
+        "surface.n does not apply to [surface] kind = 'paraboloid'; it takes a, b",
+    ),
+    "a state of another model": (
+        {"surface": 'kind = "paraboloid"\na = 1'},
+        "initial.rho does not apply to [surface] kind = 'paraboloid'; its state is x, xdot",
+    ),
+    "negative radius": ({"sphere": "radius = -1"}, "sphere.radius = -1 must be a finite number"),
+    "radius of the point model": ({"sphere": "radius = 0.1"}, "sphere.radius needs a ball"),
+    "missing height map": (
+        {"surface": 'kind = "grid"\nfile = "none.npz"', "initial": "x = 0.1"},
+        "surface.file none.npz: ",
+    ),
+    "ragged height map": (
+        {"surface": 'kind = "grid"\nfile = "ragged.csv"', "initial": "x = 0.1"},
+        "do not cover a rectilinear grid",
+    ),
     "wrong type": ({"surface": 'a = "x"'}, "surface.a = 'x' must be a finite number"),
     "invalid value": ({"sphere": "m = -1"}, "sphere.m = -1 must be a finite number > 0"),
     "not finite": ({"initial": "rho = 1.0\nphidot = nan"}, "initial.phidot = nan must be a"),
@@ -189,11 +211,33 @@ def test_config_errors_exit_2_with_one_line(tmp_path, capsys, kind):
         path.write_text("[surface\n")
     else:
         tables = BASE_CONFIG | sections
+        (tmp_path / "ragged.csv").write_text("0,0,0\n1,0,0\n0,1,0\n")
         path.write_text("".join(f"[{name}]\n{body}\n" for name, body in tables.items()))
     assert cli.main(["simulate", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and str(path) in err and message in err, err
     assert "enable float64" not in err
+
+
+def test_simulate_a_ball_on_a_paraboloid_and_on_a_height_map(tmp_path, capsys):
+    x, y = np.linspace(-2, 2, 21), np.linspace(-2, 2, 25)
+    xx, yy = np.meshgrid(x, y, indexing="ij")
+    np.savez(tmp_path / "map.npz", x=x, y=y, z=(xx**2 + 0.5 * yy**2) / 2)
+    ball = "[sphere]\nradius = 0.1\n[initial]\nx = 0.5\nydot = 0.3\n[run]\nt1 = 5.0\n"
+    surfaces = {
+        "paraboloid": 'kind = "paraboloid"\na = 1.0\nb = 0.5',
+        "grid": 'kind = "grid"\nfile = "map.npz"',
+    }
+    reports = {}
+    for name, surface in surfaces.items():
+        path = tmp_path / f"{name}.toml"
+        path.write_text(f"[surface]\n{surface}\n{ball}")
+        assert cli.main(["simulate", str(path), "--json", "--num-points", "101"]) == 0
+        reports[name] = _json(capsys)
+        assert reports[name]["status"].startswith("SUCCESS")
+        assert reports[name]["energy_drift_relative"] < 1e-8
+    # The height map samples the same paraboloid, and follows it to the spline's accuracy.
+    assert abs(reports["grid"]["rho_max"] - reports["paraboloid"]["rho_max"]) < 1e-3
 
 
 def test_warnings_are_one_line(tmp_path, capsys):
