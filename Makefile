@@ -42,6 +42,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/gradients.py
 	$(BIN)/python benchmarks/event_location.py
 	$(BIN)/python benchmarks/cli_startup.py
+	$(BIN)/python benchmarks/height_fields.py
 
 clean:
 	rm -rf $(VENV) figures site .pytest_cache .ruff_cache

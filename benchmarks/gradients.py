@@ -29,7 +29,6 @@ import numpy as np  # noqa: E402
 
 import spherejax as sj  # noqa: E402
 from spherejax import fit  # noqa: E402
-from spherejax._params import get_parameter, parameter_paths, with_parameters  # noqa: E402
 
 PATHS = ("surface.a", "surface.h", "surface.n", "k", "g", "m", "drag.coeffs")
 
@@ -54,12 +53,12 @@ def main() -> None:
     truth = sj.simulate(case.model, case.y0, 30.0, ts=t_obs)
     observed = jnp.stack([truth.x, truth.y], axis=-1) + 1e-4
     positions = fit._position_residuals(t_obs, observed)
-    assert set(PATHS) <= set(parameter_paths(case.model))
-    theta = jnp.concatenate([jnp.ravel(get_parameter(case.model, p)) for p in PATHS] + [case.y0])
+    assert set(PATHS) <= set(sj.parameter_paths(case.model))
+    theta = jnp.concatenate([jnp.ravel(sj.get_parameter(case.model, p)) for p in PATHS] + [case.y0])
 
     def residuals(theta, adjoint):
-        model = with_parameters(case.model, dict(zip(PATHS[:-1], theta[:6], strict=True)))
-        model = with_parameters(model, {"drag.coeffs": theta[6:7]})
+        model = sj.with_parameters(case.model, dict(zip(PATHS[:-1], theta[:6], strict=True)))
+        model = sj.with_parameters(model, {"drag.coeffs": theta[6:7]})
         return positions(model, theta[7:], adjoint)
 
     def loss(adjoint):

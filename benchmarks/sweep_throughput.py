@@ -29,7 +29,7 @@ import sys
 import tempfile
 import time
 
-from spherejax.cli import use_every_core
+from spherejax import runtime
 
 DOPRI8_NEW_STAGES = 13  # 14 stages, first same as last
 
@@ -164,7 +164,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.devices:
         os.environ["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={args.devices}"
-    use_every_core()
+    runtime.use_every_core()
     import jax
 
     jax.config.update("jax_enable_x64", True)

@@ -27,6 +27,9 @@ from ._integrate import SimulationError as SimulationError
 from ._integrate import simulate as simulate
 from ._integrate import simulate_to_end as simulate_to_end
 from ._model import RollingSphere as RollingSphere
+from ._params import get_parameter as get_parameter
+from ._params import parameter_paths as parameter_paths
+from ._params import with_parameters as with_parameters
 from ._solve import SolveOptions as SolveOptions
 from ._status import Status as Status
 from ._surface import AbstractSurface as AbstractSurface
@@ -65,11 +68,14 @@ __all__ = [
     "analysis",
     "cases",
     "fit",
+    "get_parameter",
     "guarded_power",
     "kepler",
+    "parameter_paths",
     "runtime",
     "simulate",
     "simulate_to_end",
     "sweep",
     "sweep_grid",
+    "with_parameters",
 ]

@@ -85,13 +85,10 @@ class RollingBall(AbstractModel):
         resistance_speed: ArrayLike = 1e-3,
     ):
         self.surface, self.drag, self.rolling = surface, drag, rolling
-        self.k, self.g, self.m = (jnp.asarray(v, dtype=float) for v in (k, g, m))
         self.radius = jnp.asarray(radius, dtype=float)
-        self.mu_static = None if mu_static is None else jnp.asarray(mu_static, dtype=float)
-        self.rolling_resistance = (
-            None if rolling_resistance is None else jnp.asarray(rolling_resistance, dtype=float)
-        )
-        self.resistance_speed = jnp.asarray(resistance_speed, dtype=float)
+        values = (k, g, m, mu_static, rolling_resistance, resistance_speed)
+        for name, value in zip(_rolling.PARAMETERS, values, strict=True):
+            setattr(self, name, _rolling.as_parameter(value))
 
     def __check_init__(self):
         if not isinstance(self.surface, AbstractHeightField):
@@ -121,6 +118,10 @@ class RollingBall(AbstractModel):
         """c = (x, y, f(x, y)) + r n."""
         contact = jnp.stack([q[0], q[1], self.surface.height(q[0], q[1])])
         return contact + self.radius * self._normal(q)
+
+    def centre_height(self, q: Array) -> Scalar:
+        """The z of the centre, f(x, y) + r n_z."""
+        return self.centre(q)[2]
 
     def speed_squared(self, q: Array, qdot: Array) -> Scalar:
         """|v|^2 of the centre, |c'(q) qdot|^2."""
@@ -234,7 +235,7 @@ class RollingBall(AbstractModel):
         }
 
     def summary_units(self) -> dict[str, str]:
-        return {"rho_min": "m", "rho_max": "m", "z_min": "m", "energy_drift": "1 (of T0 + |V0|)"}
+        return dict(_rolling.SUMMARY_UNITS)
 
 
 # Traced once per model structure and reused at every call site of a solve.

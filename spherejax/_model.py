@@ -88,16 +88,10 @@ class RollingSphere(AbstractModel):
         rolling_resistance: ArrayLike | None = None,
         resistance_speed: ArrayLike = 1e-3,
     ):
-        self.surface = surface
-        self.k = jnp.asarray(k, dtype=float)
-        self.g = jnp.asarray(g, dtype=float)
-        self.m = jnp.asarray(m, dtype=float)
-        self.drag = drag
-        self.mu_static = None if mu_static is None else jnp.asarray(mu_static, dtype=float)
-        self.rolling_resistance = (
-            None if rolling_resistance is None else jnp.asarray(rolling_resistance, dtype=float)
-        )
-        self.resistance_speed = jnp.asarray(resistance_speed, dtype=float)
+        self.surface, self.drag = surface, drag
+        values = (k, g, m, mu_static, rolling_resistance, resistance_speed)
+        for name, value in zip(_rolling.PARAMETERS, values, strict=True):
+            setattr(self, name, _rolling.as_parameter(value))
 
     def __check_init__(self):
         if not isinstance(self.surface, AbstractSurface):
@@ -119,6 +113,10 @@ class RollingSphere(AbstractModel):
         """The sphere's centre (x, y, z) = (rho cos phi, rho sin phi, f(rho)), eqs. (3)-(4)."""
         rho, phi = q[0], q[1]
         return jnp.stack([rho * jnp.cos(phi), rho * jnp.sin(phi), self.surface.height(rho)])
+
+    def centre_height(self, q: Coords) -> Scalar:
+        """f(rho), the height of the centre."""
+        return self.surface.height(q[0])
 
     def lagrangian(self, q: Coords, qdot: Coords) -> Scalar:
         """L = m (1 + k) |v|^2 / 2 - m g f(rho), eq. (13)."""
@@ -242,7 +240,7 @@ class RollingSphere(AbstractModel):
         }
 
     def summary_units(self) -> dict[str, str]:
-        return {"rho_min": "m", "rho_max": "m", "z_min": "m", "energy_drift": "1 (of T0 + |V0|)"}
+        return dict(_rolling.SUMMARY_UNITS)
 
 
 # Traced once per model structure and reused at every call site of a solve (each Runge–Kutta

@@ -8,9 +8,12 @@ and its generalisation in docs/models.md):
     L = m (1 + k) |c'(q) qdot|^2 / 2 - m g c_z(q).
 
 Drag and rolling resistance act on the centre's velocity as the generalized force
-Q = -(|F| / |v|) d(|v|^2 / 2)/d(qdot) (eqs. 46-48). A model supplies `centre`, `speed_squared`
-and `normal_parts` (a.n and n_z); everything else is here.
+Q = -(|F| / |v|) d(|v|^2 / 2)/d(qdot) (eqs. 46-48). A model supplies `centre`, `centre_height`
+(its z alone, cheaper inside the equations of motion), `speed_squared` and `normal_parts` (a.n
+and n_z); everything else is here.
 """
+
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -20,6 +23,17 @@ from ._checks import check_parameter, concrete_values, safe_sqrt
 from ._drag import AbstractDrag
 from ._mechanics import euler_lagrange_accelerations
 from ._types import Array, Float, Scalar
+
+SUMMARY_UNITS = {"rho_min": "m", "rho_max": "m", "z_min": "m", "energy_drift": "1 (of T0 + |V0|)"}
+"""The units of both models' sweep summaries (their distance from the vertical axis, the lowest
+height and the relative energy change)."""
+PARAMETERS = ("k", "g", "m", "mu_static", "rolling_resistance", "resistance_speed")
+"""The physical parameters every rolling model holds, in its constructor's order."""
+
+
+def as_parameter(value) -> Array | None:
+    """A parameter as a float array (None stays None: the effect is off)."""
+    return None if value is None else jnp.asarray(value, dtype=float)
 
 
 def check_rolling_parameters(model, owner: str) -> None:
@@ -43,8 +57,6 @@ def check_rolling_parameters(model, owner: str) -> None:
     check_parameter(owner, "resistance_speed", model.resistance_speed, "> 0", lambda v: v > 0)
     k = concrete_values(model.k)
     if k is not None and (np.any(k < 0) or np.any(k > 2 / 3)):
-        import warnings
-
         warnings.warn(
             f"k={k} lies outside the physical range 0 <= k <= 2/3 of a sphere's inertia.",
             stacklevel=4,
@@ -54,7 +66,7 @@ def check_rolling_parameters(model, owner: str) -> None:
 def lagrangian(model, q: Array, qdot: Array) -> Scalar:
     """L = m (1 + k) |v|^2 / 2 - m g z of the centre, eq. (13)."""
     kinetic = 0.5 * model.m * (1 + model.k) * model.speed_squared(q, qdot)
-    return kinetic - model.m * model.g * model.centre(q)[2]
+    return kinetic - model.m * model.g * model.centre_height(q)
 
 
 def normal_force(model, q: Array, qdot: Array) -> Scalar:

@@ -114,7 +114,7 @@ def _solve(options: SolveOptions | None, adjoint) -> dict:
 
 
 def _orbit_residuals(
-    setup: Parametrisation, target: KeplerOrbit, revolutions, num_points, solve_options
+    setup: Parametrisation, target: KeplerOrbit, revolutions, num_points, solve_options=None
 ):
     """residuals(adjoint) -> (u -> residual vector) for `fit_to_orbit`.
 
@@ -241,7 +241,7 @@ def _covariance(jacobian: np.ndarray, residual: np.ndarray, names: list[str]):
     return noise**2 * inverse / np.outer(norms, norms), noise, ()
 
 
-def _position_residuals(t_obs, observed, solve_options):
+def _position_residuals(t_obs, observed, solve_options=None):
     """(model, y0, adjoint) -> simulated minus observed positions, flattened."""
     penalty = jnp.max(jnp.abs(observed))
 

@@ -1,5 +1,7 @@
 """RollingBall on any surface z = f(x, y), with a finite radius, against independent oracles."""
 
+import warnings
+
 import diffrax
 import jax
 import jax.numpy as jnp
@@ -7,6 +9,8 @@ import numpy as np
 import pytest
 import sympy
 from ball_reference import reference_ball
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import spherejax as sj
 
@@ -258,3 +262,65 @@ def test_bad_values_are_refused_with_a_message():
         sj.HeightField(lambda x, y: x)
     with pytest.raises(ValueError, match="y0 must have shape \\(4,\\)"):
         sj.simulate(sj.RollingBall(sj.Paraboloid()), jnp.zeros(3), 1.0)
+
+
+finite_or_not = st.one_of(st.floats(-3, 3), st.just(np.nan), st.just(np.inf))
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    a=finite_or_not,
+    b=st.floats(-2, 3),
+    radius=st.one_of(st.floats(-0.2, 1.5), st.just(np.nan)),
+    k=st.floats(-1.2, 0.9),
+    y0=st.lists(finite_or_not, min_size=4, max_size=4),
+    batched=st.booleans(),
+)
+def test_fuzz_a_ball_ends_in_a_value_error_or_a_status(a, b, radius, k, y0, batched):
+    """Any parameters and start: a ValueError at construction or call, or a status whose
+    reached samples are finite and whose later samples are NaN."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # k outside [0, 2/3]
+            model = sj.RollingBall(sj.Paraboloid(a, b), k=k, radius=radius)
+    except ValueError:
+        return
+    y = np.stack([y0, [0.5, 0.0, 0.1, 0.2]]) if batched else np.asarray(y0)
+    try:
+        traj = sj.simulate(model, y, 3.0, num_points=7, max_steps=5_000)
+    except ValueError:
+        return
+    statuses = np.atleast_1d(np.asarray(traj.status))
+    ys = np.asarray(traj.ys).reshape(len(statuses), 7, 4)
+    for status, samples, end in zip(statuses, ys, np.atleast_1d(traj.t_end), strict=True):
+        assert np.isfinite(end)
+        reached = np.asarray(traj.t) <= end
+        if status == sj.Status.SUCCESS:
+            assert np.all(np.isfinite(samples))
+        elif status != sj.Status.INVALID_INPUT:
+            assert np.all(np.isfinite(samples[reached])) and np.all(np.isnan(samples[~reached]))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    nx=st.integers(2, 6),
+    ny=st.integers(2, 6),
+    shape=st.tuples(st.integers(1, 7), st.integers(1, 7)),
+    spoil=st.sampled_from(["none", "nan", "reverse", "repeat"]),
+)
+def test_fuzz_a_grid_is_built_or_refused_with_a_value_error(nx, ny, shape, spoil):
+    x, y = np.arange(float(nx)), np.arange(float(ny)) * 0.5
+    z = np.ones(shape)
+    if spoil == "nan":
+        z[0, 0] = np.nan
+    elif spoil == "reverse":
+        x = x[::-1]
+    elif spoil == "repeat" and nx > 1:
+        x[1] = x[0]
+    try:
+        grid = sj.GridSurface(x, y, z)
+    except ValueError as error:
+        assert "GridSurface" in str(error)
+        return
+    assert spoil == "none" and shape == (nx, ny) and min(nx, ny) >= 4
+    assert np.isfinite(float(grid.prepared().height(x[1], y[1])))

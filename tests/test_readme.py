@@ -33,7 +33,9 @@ def test_readme_python_blocks_run_in_order(tmp_path):
     assert run.returncode == 0, run.stderr[-4000:]
     out = run.stdout
     # What the comments promise is what is printed.
-    for promise in ("SUCCESS at t = 100", "2 solves: 2 SUCCESS.", "SINGULAR at t = 13.4997"):
+    promises = ("SUCCESS at t = 100", "2 solves: 2 SUCCESS.", "SINGULAR at t = 13.4997")
+    promises += ("SUCCESS at t = 20", "reached the edge of the surface's domain")
+    for promise in promises:
         assert promise in out, out
     assert "Motion.FALLS" in out and "'falls in'" in out and "rho0" in out, out
     assert (tmp_path / "case6.png").stat().st_size > 10_000
