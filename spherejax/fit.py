@@ -113,6 +113,17 @@ def _solve(options: SolveOptions | None, adjoint) -> dict:
     return dict(rtol=options.rtol, atol=options.atol, max_steps=options.max_steps, adjoint=adjoint)
 
 
+def _polar_samples(traj):
+    """(rho, rhodot, phi, phidot) of the samples: the state of the paper's model, or, for a
+    model in (x, xdot, y, ydot), of its contact point (the centre's for radius 0)."""
+    if isinstance(traj.model, RollingSphere):
+        return traj.ys[..., 0], traj.ys[..., 1], traj.ys[..., 2], traj.ys[..., 3]
+    x, xdot, y, ydot = (traj.ys[..., i] for i in range(4))
+    rho = jnp.hypot(x, y)
+    safe = jnp.where(rho > 0, rho, 1.0)
+    return rho, (x * xdot + y * ydot) / safe, jnp.arctan2(y, x), (x * ydot - y * xdot) / safe**2
+
+
 def _orbit_residuals(
     setup: Parametrisation, target: KeplerOrbit, revolutions, num_points, solve_options=None
 ):
@@ -129,10 +140,11 @@ def _orbit_residuals(
         def fn(u):
             m, start = setup.unpack(u)
             traj = simulate(m, start, ts[-1], ts=ts, **_solve(solve_options, adjoint))
-            reached = jnp.isfinite(traj.rho)
-            rho = _masked(traj.rho, reached, 1.0)
-            rhodot, phi = _masked(traj.rhodot, reached, 0.0), _masked(traj.phi, reached, 0.0)
-            phidot = _masked(traj.phidot, reached, 0.0)
+            polar = _polar_samples(traj)
+            reached = jnp.isfinite(polar[0])
+            rho = _masked(polar[0], reached, 1.0)
+            rhodot, phi = _masked(polar[1], reached, 0.0), _masked(polar[2], reached, 0.0)
+            phidot = _masked(polar[3], reached, 0.0)
             vis_viva = (rhodot**2 + rho**2 * phidot**2 - gm * (2 / rho - 1 / a)) * a / gm
             h = rho**2 * phidot
             radial, tangential = h * rho * phidot / gm - 1, -h * rhodot / gm
@@ -153,7 +165,7 @@ def _orbit_residuals(
 
 
 def fit_to_orbit(
-    model: RollingSphere,
+    model: AbstractModel,
     y0: ArrayLike,
     target: KeplerOrbit,
     *,
@@ -180,7 +192,9 @@ def fit_to_orbit(
     the mean's length against e. Samples a solve does not reach (a fall, an escape) count 1
     each. The loss is half the mean squared residual.
 
-    **Arguments:** `model`, `y0` (start: e.g. `target.periapsis_state()`); `target`, a
+    **Arguments:** `model` (a `RollingSphere`, or a `RollingBall` whose contact point's polar
+    coordinates are compared), `y0` (start: e.g. `target.periapsis_state()` for the paper's
+    model); `target`, a
     `kepler.KeplerOrbit`; `params`, paths to fit; `fit_y0`; `steps`, the most optimiser steps;
     `method` "lm" or "adam"; `loss_tol`, the loss below which the target counts as reached;
     `rtol`, `atol`, the optimiser's tolerances; `learning_rate`, `gradient` for Adam;

@@ -60,6 +60,12 @@ def test_revolution_follows_the_polar_model():
         np.testing.assert_allclose(
             traj.angular_momentum, reference.angular_momentum, rtol=1e-8, atol=1e-12
         )
+        # The polar view of a ball's samples (what fit_to_orbit compares) is the polar state.
+        rho, rhodot, phi, phidot = sj.fit._polar_samples(traj)
+        np.testing.assert_allclose(rho, reference.rho, atol=1e-8 * scale)
+        np.testing.assert_allclose(rhodot, reference.rhodot, atol=1e-7, rtol=1e-7)
+        np.testing.assert_allclose(np.cos(phi), np.cos(reference.phi), atol=1e-7)
+        np.testing.assert_allclose(phidot, reference.phidot, rtol=1e-7, atol=1e-9)
 
 
 def test_a_landscape_agrees_with_a_newton_euler_reference():
@@ -218,6 +224,35 @@ def test_energy_is_conserved_and_batches_are_isolated():
         assert drift < 1e-9, drift
         np.testing.assert_array_equal(batches[0].ys[row], batches[1].ys[row])
         assert batches[0].num_steps[row] == batches[1].num_steps[row]
+
+
+def test_lift_off_drag_resistance_and_events_act_on_a_ball():
+    """Released at the top of a dome of radius R, a ball leaves it where cos(theta) =
+    2 / (3 + k) (energy (1 + k) v^2 / 2 = g R (1 - cos theta), and N = 0 at v^2 = g R cos theta);
+    with drag and rolling resistance its energy only falls; a user event stops it at x = 0.5."""
+    dome = sj.HeightField(
+        lambda x, y, R: jnp.sqrt(R**2 - x**2 - y**2) - R,
+        1.0,
+        domain=lambda x, y, R: 0.99 * R**2 - x**2 - y**2,
+    )
+    start = jnp.array([1e-4, 0.0, 0.0, 0.0])
+    free = sj.simulate(sj.RollingBall(dome, k=K, g=G), start, 20.0, num_points=201)
+    assert free.status == sj.Status.LIFTOFF
+    cos_theta = float(free.model.position(free.y_end)[2]) + 1.0  # (z + R) / R with R = 1
+    np.testing.assert_allclose(cos_theta, 2 / (3 + K), rtol=1e-6)
+    model = sj.RollingBall(
+        dome, k=K, g=G, drag=sj.PowerSeriesDrag((0.02, 0.01)), rolling_resistance=0.01
+    )
+    nudged = jnp.array([0.05, 0.0, 0.0, 0.0])
+    traj = sj.simulate(model, nudged, 30.0, num_points=201)
+    assert traj.status == sj.Status.LIFTOFF
+    assert abs(float(model.normal_force(traj.y_end))) < 1e-8
+    energy = np.asarray(traj.energy)
+    energy = energy[np.isfinite(energy)]
+    assert np.all(np.diff(energy) <= 1e-12) and energy[-1] < energy[0]
+    stopped = sj.simulate(model, nudged, 30.0, events=[lambda t, y, m: y[0] - 0.5])
+    assert stopped.status == sj.Status.EVENT
+    np.testing.assert_allclose(stopped.y_end[0], 0.5, atol=1e-10)
 
 
 def test_a_nan_height_is_a_status_never_a_nan_state():
