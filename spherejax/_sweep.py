@@ -27,7 +27,7 @@ from ._status import Status
 from ._sweep_store import SweepResult, SweepStore
 from ._types import STATE_NAMES, ArrayLike
 
-FORMAT_VERSION = 3
+FORMAT_VERSION = 4
 """Bumped whenever the stored fields or their meaning change, so that old stores are refused."""
 
 

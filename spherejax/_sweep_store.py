@@ -85,6 +85,11 @@ class SweepResult:
         """Read a finished sweep back from its store (a ValueError if it is unfinished)."""
         group = SweepStore.existing(store, mode="r").group
         manifest = group.attrs[MANIFEST_KEY]
+        if "summaries" not in manifest:  # format 3 and before: a fixed schema, no model name
+            raise ValueError(
+                f"the sweep in {store} was written by an older spherejax (store format "
+                f"{manifest.get('format', 'unknown')}); run the sweep again to read it."
+            )
         done = group["done"][:]
         if not done.all():
             raise ValueError(

@@ -283,3 +283,17 @@ def test_a_callable_that_cannot_be_fingerprinted_refuses_to_resume(tmp_path):
         sj.sweep(model, y0s, 1.0, store=tmp_path / "s", progress=False)
     result = sj.sweep(model, y0s, 1.0, store=tmp_path / "s", resume=False, progress=False)
     assert result.status[0] == 0
+
+
+def test_a_store_of_an_older_format_is_refused_with_a_message(tmp_path):
+    import zarr
+
+    model = sj.RollingSphere(sj.PowerSurface(0.5, 0.0, 2.0))
+    store = tmp_path / "old"
+    sj.sweep(model, np.array([[1.0, 0.0, 0.0, 0.5]]), 1.0, store=store, progress=False)
+    group = zarr.open_group(store, mode="r+")
+    manifest = dict(group.attrs["spherejax_sweep"])
+    del manifest["summaries"]
+    group.attrs["spherejax_sweep"] = manifest | {"format": 3}
+    with pytest.raises(ValueError, match="older spherejax \\(store format 3\\)"):
+        sj.SweepResult.load(store)
