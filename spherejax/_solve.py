@@ -174,17 +174,19 @@ def _solve_one(
     finite = jnp.all(jnp.isfinite(samples) | ~reached[:, None]) & jnp.all(jnp.isfinite(y_end))
     finite = finite & finite_time
     status = jnp.where(finite, status, Status.NONFINITE)
-    margin = jnp.abs(model.domain_margin(y_end))
-    at_edge = (status == Status.NONFINITE) & finite & (margin <= EDGE_TOLERANCE * scales[0])
-    status = jnp.where(at_edge, Status.SINGULAR, status)
-    stop_index = jnp.where(at_edge, stops.index(DOMAIN_EDGE_STOP), stop_index)
-    if FIT_STOP in stops:
-        # As a ball nears a radius of curvature the contact point's speed diverges like the
-        # inverse square root of the time left, so the steps collapse just before the stop.
-        near_fit = (status == Status.NONFINITE) & finite
-        near_fit = near_fit & (model.fit_margin(y_end) <= FIT_TOLERANCE)
-        status = jnp.where(near_fit, Status.BALL_DOES_NOT_FIT, status)
-        stop_index = jnp.where(near_fit, stops.index(FIT_STOP), stop_index)
+    # A step size that collapses right at a stop's zero has reached that stop: the domain's
+    # edge (every step beyond it met the undefined surface) or a ball's radius of curvature
+    # (the contact point's speed diverges like the inverse square root of the time left).
+    collapses = (
+        (DOMAIN_EDGE_STOP, jnp.abs, EDGE_TOLERANCE * scales[0]),
+        (FIT_STOP, lambda margin: margin, FIT_TOLERANCE),
+    )
+    for stop, size, tolerance in collapses:
+        if stop in stops:
+            margin = size(stop.condition(t_end, y_end, model))
+            near = (status == Status.NONFINITE) & finite & (margin <= tolerance)
+            status = jnp.where(near, stop.status, status)
+            stop_index = jnp.where(near, stops.index(stop), stop_index)
     return samples, status, t_end, sol.stats["num_steps"], y_end, stop_index
 
 
