@@ -21,8 +21,8 @@ demo: $(STAMP)
 	$(BIN)/spherejax reproduce --out figures
 
 test: $(STAMP)
-	$(BIN)/ruff check spherejax tests benchmarks
-	$(BIN)/ruff format --check spherejax tests benchmarks
+	$(BIN)/ruff check spherejax tests benchmarks docs/audit
+	$(BIN)/ruff format --check spherejax tests benchmarks docs/audit
 	$(BIN)/python -m pytest
 
 # The documentation site: the docs, the API reference and the notebooks, executed.
@@ -30,11 +30,11 @@ docs: $(DOCS_STAMP)
 	MPLBACKEND=Agg $(BIN)/mkdocs build --strict
 
 lint: $(STAMP)
-	$(BIN)/ruff check spherejax tests benchmarks
+	$(BIN)/ruff check spherejax tests benchmarks docs/audit
 
 format: $(STAMP)
-	$(BIN)/ruff format spherejax tests benchmarks
-	$(BIN)/ruff check --fix spherejax tests benchmarks
+	$(BIN)/ruff format spherejax tests benchmarks docs/audit
+	$(BIN)/ruff check --fix spherejax tests benchmarks docs/audit
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/eom_overhead.py

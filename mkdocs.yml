@@ -52,4 +52,5 @@ nav:
       - Inverse design: notebooks/04_inverse_design.ipynb
       - Sweeps and the separatrix: notebooks/05_sweeps_separatrix.ipynb
       - Beyond the paper: notebooks/06_beyond_the_paper.ipynb
+      - Rubber or marble?: notebooks/07_rubber_or_marble.ipynb
   - Changelog: changelog.md

@@ -5,7 +5,10 @@ rtol 1e-10, atol 1e-12 on the same dimensionless state that `sj.simulate` uses. 
 fields: the library's (one linearisation of dL/dqdot, 2x2 solved in closed form), a plain
 `jax.hessian` formulation, and the paper's closed form (eqs. 21-22). The general model
 `RollingBall(Revolution(profile))` solves the same problem in (x, xdot, y, ydot), its raw field
-and through `simulate`, against `RollingSphere` (goal: at most 1.3x). The model parameters are
+and through `simulate`, against `RollingSphere` (goal: at most 1.3x). The marble
+(`rolling="marble"`, the spin as a fifth state, started without spin) is timed against the
+rubber ball on the same surface, for both models (goal: at most 1.3x); its path differs from the
+rubber ball's, so its step counts are reported beside its times. The model parameters are
 runtime inputs of the compiled solve, as they are when a user fits or sweeps them; a second closed
 form with the parameters baked in as Python constants shows what constant folding adds (jnp.power
 with a constant integer exponent becomes multiplications). Prints JSON.
@@ -120,6 +123,21 @@ def main():
     )
     ball_field = make_solver(ball, lambda mdl, y: mdl.vector_field(0.0, y), args.t1, 1e-10, 1e-12)
     runs["ball_autodiff"] = functools.partial(ball_field, ball, cartesian)
+    # The marble on the same surfaces, started without spin.
+    spinless = jnp.zeros((args.n, 1))
+    marbles = {
+        "marble_polar": (
+            sj.RollingSphere(model.surface, model.k, model.g, model.m, rolling="marble"),
+            y0s,
+        ),
+        "marble_ball": (
+            sj.RollingBall(ball.surface, ball.k, ball.g, ball.m, rolling="marble"),
+            cartesian,
+        ),
+    }
+    for name, (marble, y0) in marbles.items():
+        solve = make_solver(marble, lambda mdl, y: mdl.vector_field(0.0, y), args.t1, 1e-10, 1e-12)
+        runs[name] = functools.partial(solve, marble, jnp.concatenate([y0, spinless], axis=1))
     # The library's own entry point, with its stop conditions (lift-off, singular centre, ...).
     runs["simulate"] = lambda: sj.simulate(model, y0s, args.t1, num_points=2)
     runs["simulate_ball"] = lambda: sj.simulate(ball, cartesian, args.t1, num_points=2)
@@ -134,7 +152,7 @@ def main():
     for name, out in outputs.items():
         final, steps = (out.y_end, out.num_steps) if name.startswith("simulate") else out
         final = np.asarray(final)
-        if name not in ("ball_autodiff", "simulate_ball"):  # (rho, phi) -> the contact's (x, y)
+        if name not in ("ball_autodiff", "simulate_ball", "marble_ball"):  # (rho, phi) -> (x, y)
             final = np.stack([final[:, 0] * np.cos(final[:, 2]), final[:, 0] * np.sin(final[:, 2])])
         else:
             final = np.stack([final[:, 0], final[:, 2]])
@@ -148,6 +166,8 @@ def main():
     results["simulate_ball"]["statuses"] = outputs["simulate_ball"].message
     scale = np.max(np.abs(finals["closed_form"]))
     for name in finals:  # the final contact position (x, y), relative to the largest |x|, |y|
+        if name.startswith("marble"):
+            continue  # other physics: no closed form to compare with
         diff = np.abs(finals[name] - finals["closed_form"]) / scale
         results[name]["max_scaled_position_diff_vs_closed_form"] = float(np.max(diff))
     base = results["closed_form"]["seconds_median"]
@@ -174,6 +194,19 @@ def main():
         "ratio_ball_over_sphere_simulate": results["simulate_ball"]["seconds_median"]
         / results["simulate"]["seconds_median"],
         "goal_ratio_ball": 1.3,
+        "ratio_marble_over_rubber_polar_field": results["marble_polar"]["seconds_median"]
+        / results["autodiff"]["seconds_median"],
+        "ratio_marble_over_rubber_ball_field": results["marble_ball"]["seconds_median"]
+        / results["ball_autodiff"]["seconds_median"],
+        "ratio_marble_over_rubber_per_step_polar": (
+            results["marble_polar"]["seconds_median"] / results["marble_polar"]["total_steps"]
+        )
+        / (results["autodiff"]["seconds_median"] / results["autodiff"]["total_steps"]),
+        "ratio_marble_over_rubber_per_step_ball": (
+            results["marble_ball"]["seconds_median"] / results["marble_ball"]["total_steps"]
+        )
+        / (results["ball_autodiff"]["seconds_median"] / results["ball_autodiff"]["total_steps"]),
+        "goal_ratio_marble": 1.3,
     }
     print(json.dumps(report, indent=2))
 

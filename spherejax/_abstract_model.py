@@ -8,7 +8,6 @@ contact forces) and the summaries a sweep stores per trajectory.
 """
 
 import abc
-from typing import ClassVar
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -20,19 +19,27 @@ from ._types import Array, Bool, Float, Scalar
 class AbstractModel(eqx.Module):
     """A rolling body's equations of motion and observables, on a flat state vector.
 
-    **Class attributes:** `state_names` (the state's components, in order), `observables`
-    (name -> (units, description) of every quantity a `Trajectory` samples).
+    **Properties:** `state_names` (the state's components, in order; the marble adds its spin),
+    `observables` (name -> (units, description) of every quantity a `Trajectory` samples).
     **Fields every model has:** `k`, `g`, `m`, `drag`, `mu_static`, `rolling_resistance`.
     """
 
-    state_names: ClassVar[tuple[str, ...]]
-    observables: ClassVar[dict[str, tuple[str, str]]]
     k: eqx.AbstractVar[Array]
     g: eqx.AbstractVar[Array]
     m: eqx.AbstractVar[Array]
     drag: eqx.AbstractVar[AbstractDrag | None]
     mu_static: eqx.AbstractVar[Array | None]
     rolling_resistance: eqx.AbstractVar[Array | None]
+
+    @property
+    @abc.abstractmethod
+    def state_names(self) -> tuple[str, ...]:
+        """The state's components, in order."""
+
+    @property
+    @abc.abstractmethod
+    def observables(self) -> dict[str, tuple[str, str]]:
+        """name -> (units, description) of every quantity a `Trajectory` samples."""
 
     @abc.abstractmethod
     def vector_field(self, t: Scalar, y: Array, args=None) -> Array:

@@ -1,17 +1,17 @@
 """RollingBall: a ball of any radius rolling without slipping on any surface z = f(x, y).
 
-State (x, xdot, y, ydot): the contact point's horizontal coordinates and their rates, in the lab
-frame. The upward unit normal at the contact is n = (-f_x, -f_y, 1) / sqrt(1 + |grad f|^2) and
-the centre is c = p + r n, with p = (x, y, f(x, y)): it moves on the parallel surface at distance
-r, which shares its normals with the surface. "rubber" rolling (no slip, no spin about n) makes
-the rotational energy k m |v|^2 / 2, so the centre moves as a particle of inertia m (1 + k) on
-that parallel surface (the derivation from Newton–Euler is in docs/models.md); the equations of
-motion come from its Lagrangian by autodiff (`_rolling`). A ball whose radius reaches a principal
-radius of curvature of a concave part would touch at two points: the solve stops there with
-BALL_DOES_NOT_FIT.
+State (x, xdot, y, ydot[, spin]): the contact point's horizontal coordinates and their rates, in
+the lab frame. The upward unit normal at the contact is n = (-f_x, -f_y, 1) / sqrt(1 + |grad f|^2)
+and the centre is c = p + r n, with p = (x, y, f(x, y)): it moves on the parallel surface at
+distance r, which shares its normals with the surface. "rubber" rolling (no slip, no spin about
+n) makes the rotational energy k m |v|^2 / 2, so the centre moves as a particle of inertia
+m (1 + k) on that parallel surface (the derivation from Newton–Euler is in docs/models.md); the
+equations of motion come from its Lagrangian by autodiff (`_rolling`). "marble" rolling
+(classical, free spin about n) adds the spin s = r (omega . n) as a fifth state; its coupling to
+the motion does not contain r, so it stays O(1) as r -> 0 (Routh's problem, docs/models.md). A
+ball whose radius reaches a principal radius of curvature of a concave part would touch at two
+points: the solve stops there with BALL_DOES_NOT_FIT.
 """
-
-from typing import ClassVar
 
 import equinox as eqx
 import jax
@@ -39,9 +39,8 @@ BALL_OBSERVABLES = {
     "normal_force": ("N", "physical normal force m (a.n + g n_z); < 0 would leave the surface"),
     "friction_force": ("N", "static friction that rolling requires, k m |a_t|"),
 }
-"""Every sampled quantity of a RollingBall's Trajectory: name -> (units, description)."""
-
-ROLLING = ("rubber", "marble")
+"""Every sampled quantity of a rubber RollingBall's Trajectory: name -> (units, description);
+the marble adds its spin."""
 
 
 class RollingBall(AbstractModel):
@@ -53,12 +52,11 @@ class RollingBall(AbstractModel):
     - `k`, `g`, `m`, `drag`, `mu_static`, `rolling_resistance`, `resistance_speed`: as for
       `RollingSphere`.
     - `radius`: r >= 0 (0: point contact, the paper's idealisation).
-    - `rolling`: "rubber" (no spin about the normal, the paper's model). "marble" (free spin)
-      is not built yet.
+    - `rolling`: "rubber" (no spin about the normal, the paper's model; state (x, xdot, y,
+      ydot)) or "marble" (classical rolling with free spin; state (x, xdot, y, ydot, spin), spin
+      = r (omega . n) a speed that stays finite as r -> 0).
     """
 
-    state_names: ClassVar[tuple[str, ...]] = ("x", "xdot", "y", "ydot")
-    observables: ClassVar[dict[str, tuple[str, str]]] = BALL_OBSERVABLES
     surface: AbstractHeightField
     k: Float[Array, "*batch"]
     g: Float[Array, "*batch"]
@@ -96,28 +94,29 @@ class RollingBall(AbstractModel):
                 "RollingBall needs a surface z = f(x, y) such as sj.Paraboloid(a, b), "
                 f"sj.HeightField(fn) or sj.Revolution(profile), got {type(self.surface).__name__}."
             )
-        if self.rolling not in ROLLING:
-            raise ValueError(
-                f"RollingBall: rolling must be 'rubber' or 'marble', got {self.rolling!r}."
-            )
-        if self.rolling == "marble":
-            raise ValueError(
-                "RollingBall: rolling='marble' (free spin about the normal) is not available yet; "
-                "use rolling='rubber'."
-            )
+        _rolling.check_rolling("RollingBall", self.rolling)
         check_parameter("RollingBall", "radius", self.radius, ">= 0", lambda v: v >= 0)
         _rolling.check_rolling_parameters(self, "RollingBall")
 
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return _rolling.state_names(("x", "xdot", "y", "ydot"), self.rolling)
+
+    @property
+    def observables(self) -> dict[str, tuple[str, str]]:
+        return _rolling.observables(BALL_OBSERVABLES, self.rolling)
+
     # -- the embedding: contact point, normal, centre ---------------------------------------------
 
-    def _normal(self, q: Array) -> Float[Array, "3"]:
+    def normal(self, q: Array) -> Float[Array, "3"]:
+        """The upward unit normal at the contact q = (x, y)."""
         fx, fy = self.surface.gradient(q[0], q[1])
         return jnp.stack([-fx, -fy, jnp.ones_like(fx)]) / jnp.sqrt(1 + fx**2 + fy**2)
 
     def centre(self, q: Array) -> Float[Array, "3"]:
         """c = (x, y, f(x, y)) + r n."""
         contact = jnp.stack([q[0], q[1], self.surface.height(q[0], q[1])])
-        return contact + self.radius * self._normal(q)
+        return contact + self.radius * self.normal(q)
 
     def centre_height(self, q: Array) -> Scalar:
         """The z of the centre, f(x, y) + r n_z."""
@@ -130,11 +129,11 @@ class RollingBall(AbstractModel):
 
     def normal_parts(self, q: Array, qdot: Array) -> tuple[Scalar, Scalar]:
         """(a.n, n_z): the tangential part of a is J qddot, so a.n = n . (dJ/dt) qdot."""
-        normal = self._normal(q)
+        normal = self.normal(q)
         return normal @ _rolling.curvature_acceleration(self, q, qdot), normal[2]
 
     def vector_field(self, t: Scalar, y: Array, args=None) -> Array:
-        """dy/dt for y = (x, xdot, y, ydot), the diffrax signature; NaN off the domain."""
+        """dy/dt for y = (x, xdot, y, ydot[, spin]), the diffrax signature; NaN off the domain."""
         del t, args
         return _vector_field(self, y)
 
@@ -144,13 +143,13 @@ class RollingBall(AbstractModel):
     # -- observables -----------------------------------------------------------------------------
 
     def position(self, y: Array) -> Float[Array, "3"]:
-        return self.centre(y[0::2])
+        return self.centre(y[0:4:2])
 
     def unit_normal(self, y: Array) -> Float[Array, "3"]:
-        return self._normal(y[0::2])
+        return self.normal(y[0:4:2])
 
     def speed(self, y: Array) -> Scalar:
-        return safe_sqrt(self.speed_squared(y[0::2], y[1::2]))
+        return safe_sqrt(self.speed_squared(*_rolling.split(y)))
 
     def kinetic_energy(self, y: Array) -> Scalar:
         return _rolling.kinetic_energy(self, y)
@@ -161,11 +160,12 @@ class RollingBall(AbstractModel):
     def angular_momentum(self, y: Array) -> Scalar:
         """L_z = m (c_x v_y - c_y v_x) of the centre (m rho^2 phidot on a surface of revolution
         with r = 0, the paper's eq. 19)."""
-        centre, velocity = jax.jvp(self.centre, (y[0::2],), (y[1::2],))
+        q, qdot = _rolling.split(y)
+        centre, velocity = jax.jvp(self.centre, (q,), (qdot,))
         return self.m * (centre[0] * velocity[1] - centre[1] * velocity[0])
 
     def normal_force(self, y: Array) -> Scalar:
-        return _rolling.normal_force(self, y[0::2], y[1::2])
+        return _rolling.normal_force(self, *_rolling.split(y))
 
     def friction_force(self, y: Array) -> Scalar:
         return _rolling.friction_force(self, y)
@@ -202,9 +202,10 @@ class RollingBall(AbstractModel):
         radius of curvature."""
         return contact_stops(self) + BALL_VALIDITY_STOPS
 
-    def natural_scales(self, y: Array) -> Float[Array, "4"]:
-        """Scales (L, L w, L, L w): L the contact's distance from the origin (else the radius of
-        curvature, else 1), w the largest of speed / L and the gravitational frequencies."""
+    def natural_scales(self, y: Array) -> Float[Array, " d"]:
+        """Scales (L, L w, L, L w[, L w]): L the contact's distance from the origin (else the
+        radius of curvature, else 1), w the largest of speed / L and the gravitational
+        frequencies."""
         kappa = jnp.abs(self.principal_curvatures(y)[0])
         distance = jnp.sqrt(y[0] ** 2 + y[2] ** 2)
         fallback = jnp.where(jnp.isfinite(kappa) & (kappa > 0), 1 / kappa, 1.0)
@@ -215,14 +216,16 @@ class RollingBall(AbstractModel):
         )
         speed = jnp.sqrt(y[1] ** 2 + y[3] ** 2)
         rate = _rolling.rate_scale(self, length, speed, self.steepness(y), curvature_rate)
-        scales = jnp.stack([length, length * rate, length, length * rate])
+        scales = _rolling.spin_scale(
+            self, jnp.stack([length, length * rate, length, length * rate])
+        )
         return jax.lax.stop_gradient(jnp.where(jnp.isfinite(scales), scales, 1.0))
 
     def prepared(self) -> "RollingBall":
         """The model with the surface's evaluation prepared (a height map's spline)."""
         return eqx.tree_at(lambda m: m.surface, self, self.surface.prepared())
 
-    def summaries(self, y0: Array, states: Float[Array, "T 4"]) -> dict[str, Scalar]:
+    def summaries(self, y0: Array, states: Float[Array, "T d"]) -> dict[str, Scalar]:
         """rho_min, rho_max (the contact's distance from the vertical axis), z_min (of the
         centre) and the relative energy change."""
         distance = jnp.sqrt(states[:, 0] ** 2 + states[:, 2] ** 2)

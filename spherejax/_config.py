@@ -3,8 +3,9 @@
 Sections: [surface] kind ("power", the paper's z = a (rho - h)^n in polar coordinates, by
 default; "revolution", the same surface for a ball in (x, y); "paraboloid", z = (a x^2 + b
 y^2)/2; "grid", a height map `file`: an NPZ with arrays x, y, z or a CSV of x, y, z rows), a, h,
-n, b, file; [sphere] k, m, g, mu_static, rolling_resistance, radius (not for "power"); [drag]
-coeffs; [initial] rho, rhodot, phi, phidot ("power") or x, xdot, y, ydot (the others); [run] t1,
+n, b, file; [sphere] k, m, g, mu_static, rolling_resistance, radius (not for "power"), rolling
+("rubber" or "marble"); [drag] coeffs; [initial] rho, rhodot, phi, phidot ("power") or x, xdot,
+y, ydot (the others), and spin (a marble's); [run] t1,
 num_points, rtol, atol, max_steps; [sweep] store, chunk_size, num_points, resume and
 [sweep.axes] (name = [values] or {start, stop, num}); [fit] kind ("orbit" or "trajectory"),
 params, fit_y0, steps, method, [fit.target] semi_major_axis, eccentricity, GM, periapsis_angle
@@ -73,6 +74,7 @@ SCHEMA = {
         "mu_static": NONNEGATIVE,
         "rolling_resistance": NONNEGATIVE,
         "radius": NONNEGATIVE,
+        "rolling": (lambda v: v in ("rubber", "marble"), '"rubber" or "marble"'),
     },
     "drag": {
         "coeffs": (
@@ -85,7 +87,7 @@ SCHEMA = {
         "rhodot": NUMBER,
         "phi": NUMBER,
         "phidot": NUMBER,
-        **{name: NUMBER for name in ("x", "xdot", "y", "ydot")},
+        **{name: NUMBER for name in ("x", "xdot", "y", "ydot", "spin")},
     },
     "run": {
         "t1": POSITIVE,
@@ -173,11 +175,13 @@ def _check_kind(path, data: dict, kind: str) -> None:
             '(the "power" kind is the paper\'s point contact)'
         )
     names = ("rho", "rhodot", "phi", "phidot") if polar else ("x", "xdot", "y", "ydot")
+    rolling = data.get("sphere", {}).get("rolling", "rubber")
+    names += ("spin",) if rolling == "marble" else ()
     for key in data.get("initial", {}):
         if key not in names:
             raise ConfigError(
-                f"{path}: initial.{key} does not apply to [surface] kind = {kind!r}; its state "
-                f"is {', '.join(names)}"
+                f"{path}: initial.{key} does not apply to [surface] kind = {kind!r} with "
+                f"rolling = {rolling!r}; its state is {', '.join(names)}"
             )
 
 
@@ -243,7 +247,7 @@ def model_and_state(config: dict):
     initial = config.get("initial", {})
     y0 = [initial.get(name, 0.0) for name in model.state_names]
     if not bool(model.valid_state(jnp.asarray(y0, dtype=float))):
-        pairs = zip(model.state_names[::2], y0[::2], strict=True)
+        pairs = zip(model.state_names[0:4:2], y0[0:4:2], strict=True)
         where = ", ".join(f"{name} = {value}" for name, value in pairs)
         raise ConfigError(f"{config['_path']}: initial {where} is outside the surface's domain")
     return model, y0

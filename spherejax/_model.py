@@ -1,9 +1,10 @@
 """The rolling-sphere model: its Lagrangian (eq. 13), energies, vector field and contact forces.
 
-Point contact (sphere radius r -> 0, so the centre follows the surface) and no spin about the
-surface normal: the "rubber ball" rolling model, in which the sphere moves tangentially as a
-particle of inertia m(1 + k). A marble that may spin freely about the normal (classical rolling)
-differs at O(1) even as r -> 0 (Routh's problem); this model does not describe that.
+Point contact (sphere radius r -> 0, so the centre follows the surface). rolling="rubber" (the
+paper's model): no spin about the surface normal, so the sphere moves tangentially as a particle
+of inertia m(1 + k). rolling="marble": classical rolling with free spin about the normal, which
+differs at O(1) even as r -> 0 (Routh's problem); its spin s = r (omega . n) is a fifth state
+and rho^2 phidot is no longer conserved (docs/models.md, "The marble").
 
 Contact forces. Newton along the upward unit normal n gives the physical normal force
 N = m (a.n + g n_z), where a.n depends only on the velocity and the surface's curvature. The static
@@ -12,8 +13,6 @@ Lagrange multiplier of eq. (61) is the constraint force of a particle of inertia
 direction, m ((1 + k) a.n + g n_z): it is not the force the surface exerts, and the two differ by
 k m a.n. Both are reported; the physical N decides lift-off (N < 0) and slip (|f| > mu_s N).
 """
-
-from typing import ClassVar
 
 import equinox as eqx
 import jax
@@ -57,6 +56,8 @@ class RollingSphere(AbstractModel):
     - `g`: gravitational acceleration (>= 0), pointing along -z.
     - `m`: mass (> 0).
     - `drag`: an `AbstractDrag` such as `PowerSeriesDrag((c1, c2, ...))` (eq. 44), or None.
+    - `rolling`: "rubber" (the paper's, state (rho, rhodot, phi, phidot)) or "marble" (free
+      spin about the normal, state (rho, rhodot, phi, phidot, spin)).
     - `mu_static`: the static friction coefficient; where |f| > mu_static N the solve stops
       with SLIP. None (default): never checked.
     - `rolling_resistance`: mu_r >= 0, a force -mu_r N v/|v| (not in the paper), coupled through
@@ -65,13 +66,12 @@ class RollingSphere(AbstractModel):
       v / sqrt(|v|^2 + v0^2), so that a sphere coming to rest does not chatter (default 1e-3).
     """
 
-    state_names: ClassVar[tuple[str, ...]] = ("rho", "rhodot", "phi", "phidot")
-    observables: ClassVar[dict[str, tuple[str, str]]] = POLAR_OBSERVABLES
     surface: AbstractSurface
     k: Float[Array, "*batch"]
     g: Float[Array, "*batch"]
     m: Float[Array, "*batch"]
     drag: AbstractDrag | None
+    rolling: str = eqx.field(static=True)
     mu_static: Float[Array, "*batch"] | None
     rolling_resistance: Float[Array, "*batch"] | None
     resistance_speed: Float[Array, "*batch"]
@@ -84,11 +84,12 @@ class RollingSphere(AbstractModel):
         m: ArrayLike = 1.0,
         drag: AbstractDrag | None = None,
         *,
+        rolling: str = "rubber",
         mu_static: ArrayLike | None = None,
         rolling_resistance: ArrayLike | None = None,
         resistance_speed: ArrayLike = 1e-3,
     ):
-        self.surface, self.drag = surface, drag
+        self.surface, self.drag, self.rolling = surface, drag, rolling
         values = (k, g, m, mu_static, rolling_resistance, resistance_speed)
         for name, value in zip(_rolling.PARAMETERS, values, strict=True):
             setattr(self, name, _rolling.as_parameter(value))
@@ -99,7 +100,16 @@ class RollingSphere(AbstractModel):
                 f"RollingSphere needs an AbstractSurface such as sj.PowerSurface(a, h, n), got "
                 f"{type(self.surface).__name__}."
             )
+        _rolling.check_rolling("RollingSphere", self.rolling)
         _rolling.check_rolling_parameters(self, "RollingSphere")
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return _rolling.state_names(("rho", "rhodot", "phi", "phidot"), self.rolling)
+
+    @property
+    def observables(self) -> dict[str, tuple[str, str]]:
+        return _rolling.observables(POLAR_OBSERVABLES, self.rolling)
 
     # -- the Lagrangian and its ingredients, in generalized coordinates q = (rho, phi) ------------
 
@@ -122,12 +132,13 @@ class RollingSphere(AbstractModel):
         """L = m (1 + k) |v|^2 / 2 - m g f(rho), eq. (13)."""
         return _rolling.lagrangian(self, q, qdot)
 
-    def accelerations(self, q: Coords, qdot: Coords) -> Coords:
-        """(rhoddot, phiddot) from the Euler–Lagrange equations (eqs. 21-22, 50-51) by autodiff."""
-        return _rolling.accelerations(self, q, qdot)
+    def accelerations(self, q: Coords, qdot: Coords, spin: Scalar | None = None) -> Coords:
+        """(rhoddot, phiddot) from the Euler–Lagrange equations (eqs. 21-22, 50-51) by autodiff;
+        the marble's spin (if given) adds its force."""
+        return _rolling.accelerations(self, q, qdot, spin)
 
     def vector_field(self, t: Scalar, y: State, args=None) -> State:
-        """dy/dt for y = (rho, rhodot, phi, phidot), the diffrax signature.
+        """dy/dt for y = (rho, rhodot, phi, phidot[, spin]), the diffrax signature.
 
         NaN off the surface's domain, so that an adaptive solver rejects any step that leaves it.
         """
@@ -141,14 +152,18 @@ class RollingSphere(AbstractModel):
 
     def position(self, y: State) -> Float[Array, "3"]:
         """The sphere's centre (x, y, z) = (rho cos phi, rho sin phi, f(rho)), eqs. (3)-(4)."""
-        return self.centre(y[0::2])
+        return self.centre(y[0:4:2])
 
-    def unit_normal(self, y: State) -> Float[Array, "3"]:
-        """The upward unit normal (-f' cos phi, -f' sin phi, 1) / sqrt(1 + f'^2)."""
-        slope, phi = self.surface.slope(y[0]), y[2]
+    def normal(self, q: Coords) -> Float[Array, "3"]:
+        """The upward unit normal (-f' cos phi, -f' sin phi, 1) / sqrt(1 + f'^2) at q."""
+        slope, phi = self.surface.slope(q[0]), q[1]
         return jnp.stack([-slope * jnp.cos(phi), -slope * jnp.sin(phi), 1.0]) / jnp.sqrt(
             1 + slope**2
         )
+
+    def unit_normal(self, y: State) -> Float[Array, "3"]:
+        """The upward unit normal at the contact."""
+        return self.normal(y[0:4:2])
 
     def normal_parts(self, q: Coords, qdot: Coords) -> tuple[Scalar, Scalar]:
         """(a.n, n_z). J qddot is tangent, so a.n is the surface's second fundamental form on the
@@ -165,11 +180,11 @@ class RollingSphere(AbstractModel):
 
     def normal_force(self, y: State) -> Scalar:
         """The physical normal force N = m (a.n + g n_z); negative means the sphere would leave."""
-        return _rolling.normal_force(self, y[0::2], y[1::2])
+        return _rolling.normal_force(self, *_rolling.split(y))
 
     def normal_force_paper(self, y: State) -> Scalar:
         """The paper's eq. (61), through the identity m ((1 + k) a.n + g n_z) (finite at f' = 0)."""
-        a_normal, normal_z = self.normal_parts(y[0::2], y[1::2])
+        a_normal, normal_z = self.normal_parts(*_rolling.split(y))
         return self.m * ((1 + self.k) * a_normal + self.g * normal_z)
 
     def friction_force(self, y: State) -> Scalar:
@@ -180,7 +195,7 @@ class RollingSphere(AbstractModel):
 
     def speed(self, y: State) -> Scalar:
         """|v|, the speed of the sphere's centre."""
-        return safe_sqrt(self.speed_squared(y[0::2], y[1::2]))
+        return safe_sqrt(self.speed_squared(*_rolling.split(y)))
 
     def kinetic_energy(self, y: State) -> Scalar:
         """T = m (1 + k) |v|^2 / 2, eq. (9), translation plus rolling."""
@@ -191,7 +206,8 @@ class RollingSphere(AbstractModel):
         return self.m * self.g * self.surface.height(y[0])
 
     def angular_momentum(self, y: State) -> Scalar:
-        """L_z = m rho^2 phidot, eq. (19); conserved without drag (eq. 18)."""
+        """L_z = m rho^2 phidot, eq. (19); conserved without drag (eq. 18) by the rubber ball,
+        exchanged with the spin by the marble."""
         return self.m * y[0] ** 2 * y[3]
 
     def valid_state(self, y: State) -> Bool[Array, ""]:
@@ -199,8 +215,8 @@ class RollingSphere(AbstractModel):
         rho = y[0]
         return jnp.all(jnp.isfinite(y)) & (rho > 0) & self.surface.in_domain(rho)
 
-    def natural_scales(self, y: State) -> Float[Array, "4"]:
-        """Scales (L, L w, 1, w) of (rho, rhodot, phi, phidot) from the problem at y.
+    def natural_scales(self, y: State) -> Float[Array, " d"]:
+        """Scales (L, L w, 1, w[, L w]) of (rho, rhodot, phi, phidot[, spin]) from the problem at y.
 
         L is the starting radius and w the largest of the angular rate, the radial rate and the
         gravitational frequency sqrt(g |f'| / ((1 + k) L)), so tolerances act on a dimensionless
@@ -211,6 +227,7 @@ class RollingSphere(AbstractModel):
         slope = self.surface.slope(rho)
         rate = _rolling.rate_scale(self, length, jnp.abs(rhodot), slope, phidot)
         scales = jnp.stack([length, length * rate, jnp.ones_like(rate), rate])
+        scales = _rolling.spin_scale(self, scales)
         return jax.lax.stop_gradient(jnp.where(jnp.isfinite(scales), scales, 1.0))
 
     def steepness(self, y: State) -> Scalar:
@@ -229,7 +246,7 @@ class RollingSphere(AbstractModel):
         """Itself: nothing to precompute."""
         return self
 
-    def summaries(self, y0: State, states: Float[Array, "T 4"]) -> dict[str, Scalar]:
+    def summaries(self, y0: State, states: Float[Array, "T d"]) -> dict[str, Scalar]:
         """rho_min, rho_max, z_min and the relative energy change (`relative_energy_change`)."""
         heights = jax.vmap(self.surface.height)(states[:, 0])
         return {

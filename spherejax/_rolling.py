@@ -1,16 +1,24 @@
-"""The rubber ball's mechanics, shared by every model whose centre is a function c(q) of two
-generalized coordinates q with state y = (q0, q0dot, q1, q1dot).
+"""Rolling mechanics shared by every model whose centre is a function c(q) of two generalized
+coordinates q, with state y = (q0, q0dot, q1, q1dot) for the rubber ball and
+(q0, q0dot, q1, q1dot, spin) for the marble.
 
-No slip and no spin about the normal make the rotational energy k m |v|^2 / 2, so the centre
-moves on its surface as a particle of inertia m (1 + k) under gravity m g (eq. 13 of the paper,
-and its generalisation in docs/models.md):
+Rubber rolling (no slip, no spin about the normal n) makes the rotational energy k m |v|^2 / 2,
+so the centre moves on its surface as a particle of inertia m (1 + k) under gravity m g (eq. 13
+of the paper, and its generalisation in docs/models.md):
 
     L = m (1 + k) |c'(q) qdot|^2 / 2 - m g c_z(q).
 
-Drag and rolling resistance act on the centre's velocity as the generalized force
-Q = -(|F| / |v|) d(|v|^2 / 2)/d(qdot) (eqs. 46-48). A model supplies `centre`, `centre_height`
-(its z alone, cheaper inside the equations of motion), `speed_squared` and `normal_parts` (a.n
-and n_z); everything else is here.
+Classical rolling (the marble) adds the spin s = r (omega . n) as a fifth state. Newton–Euler
+with v = r omega x n give (docs/models.md, "The marble")
+
+    (1 + k) a_t = g_t + F_t / m + k s (n x dn/dt),     ds/dt = n . (v x dn/dt),
+
+that is the rubber ball's Euler–Lagrange equations with one more generalized force,
+Q_spin = m k s J^T (n x dn/dt), J = dc/dq. Drag and rolling resistance act on the centre's
+velocity as the generalized force Q = -(|F| / |v|) d(|v|^2 / 2)/d(qdot) (eqs. 46-48). A model
+supplies `rolling`, `centre`, `normal` (the unit normal at q), `centre_height` (its z alone,
+cheaper inside the equations of motion), `speed_squared` and `normal_parts` (a.n and n_z);
+everything else is here.
 """
 
 import warnings
@@ -29,6 +37,38 @@ SUMMARY_UNITS = {"rho_min": "m", "rho_max": "m", "z_min": "m", "energy_drift": "
 height and the relative energy change)."""
 PARAMETERS = ("k", "g", "m", "mu_static", "rolling_resistance", "resistance_speed")
 """The physical parameters every rolling model holds, in its constructor's order."""
+ROLLING = ("rubber", "marble")
+"""The rolling models: no spin about the normal (the paper's), or free spin (classical)."""
+SPIN_OBSERVABLE = {"spin": ("m/s", "spin about the normal, r (omega . n), as a speed")}
+
+
+def check_rolling(owner: str, rolling: str) -> None:
+    """rolling must be one of ROLLING."""
+    if rolling not in ROLLING:
+        raise ValueError(f"{owner}: rolling must be 'rubber' or 'marble', got {rolling!r}.")
+
+
+def state_names(coordinates: tuple[str, ...], rolling: str) -> tuple[str, ...]:
+    """The state's names: the coordinates and their rates, and the marble's spin."""
+    return coordinates + ("spin",) if rolling == "marble" else coordinates
+
+
+def observables(base: dict, rolling: str) -> dict:
+    """The rubber ball's observables, with the marble's spin and spin energy."""
+    if rolling != "marble":
+        return base
+    kinetic = ("J", "kinetic energy m (1 + k) |v|^2 / 2 + m k spin^2 / 2")
+    return {**base, **SPIN_OBSERVABLE, "kinetic_energy": kinetic}
+
+
+def split(y: Array) -> tuple[Array, Array]:
+    """(q, qdot) of a state (q0, q0dot, q1, q1dot[, spin])."""
+    return y[0:4:2], y[1:4:2]
+
+
+def spin_scale(model, scales: Array) -> Array:
+    """The scales of the state, with the marble's spin scaled like a speed."""
+    return jnp.append(scales, scales[1]) if model.rolling == "marble" else scales
 
 
 def as_parameter(value) -> Array | None:
@@ -89,21 +129,50 @@ def damping(model, q: Array, qdot: Array) -> Scalar | None:
     return total
 
 
-def accelerations(model, q: Array, qdot: Array) -> Array:
-    """qddot from the Euler–Lagrange equations with the dissipative force (eqs. 15, 45)."""
+def normal_rate(model, q: Array, qdot: Array) -> tuple[Array, Array]:
+    """(n, dn/dt) at the contact."""
+    return jax.jvp(model.normal, (q,), (qdot,))
+
+
+def spin_force(model, q: Array, qdot: Array, spin: Scalar) -> tuple[Array, Scalar]:
+    """The marble's generalized force m k s J^T (n x dn/dt) and ds/dt = n . (v x dn/dt)."""
+    normal, normal_dot = normal_rate(model, q, qdot)
+    _, pullback = jax.vjp(model.centre, q)
+    velocity = jax.jvp(model.centre, (q,), (qdot,))[1]
+    (force,) = pullback(model.m * model.k * spin * jnp.cross(normal, normal_dot))
+    return force, normal @ jnp.cross(velocity, normal_dot)
+
+
+def accelerations(model, q: Array, qdot: Array, spin: Scalar | None = None) -> Array:
+    """qddot from the Euler–Lagrange equations with the dissipative force (eqs. 15, 45) and,
+    for the marble (spin given), the spin's force."""
+    return _accelerations_and_spin_rate(model, q, qdot, spin)[0]
+
+
+def _accelerations_and_spin_rate(model, q, qdot, spin):
     rate = damping(model, q, qdot)
-    force = None
+    force, spin_rate = None, None
     if rate is not None:
         half_speed_squared = jax.grad(lambda v: 0.5 * model.speed_squared(q, v))
         force = -rate * half_speed_squared(qdot)
-    return euler_lagrange_accelerations(lambda a, b: lagrangian(model, a, b), q, qdot, force)
+    if spin is not None:
+        coupling, spin_rate = spin_force(model, q, qdot, spin)
+        force = coupling if force is None else force + coupling
+    qddot = euler_lagrange_accelerations(lambda a, b: lagrangian(model, a, b), q, qdot, force)
+    return qddot, spin_rate
+
+
+def spin_of(model, y: Array) -> Scalar | None:
+    """The marble's spin y[4]; None for the rubber ball."""
+    return y[4] if model.rolling == "marble" else None
 
 
 def interleaved_field(model, y: Array, in_domain) -> Array:
-    """dy/dt for y = (q0, q0dot, q1, q1dot); NaN where `in_domain` is False."""
-    q, qdot = y[0::2], y[1::2]
-    qddot = accelerations(model, q, qdot)
-    field = jnp.stack([qdot[0], qddot[0], qdot[1], qddot[1]])
+    """dy/dt for y = (q0, q0dot, q1, q1dot[, spin]); NaN where `in_domain` is False."""
+    q, qdot = split(y)
+    qddot, spin_rate = _accelerations_and_spin_rate(model, q, qdot, spin_of(model, y))
+    parts = [qdot[0], qddot[0], qdot[1], qddot[1]]
+    field = jnp.stack(parts if spin_rate is None else parts + [spin_rate])
     return jnp.where(in_domain, field, jnp.nan)
 
 
@@ -118,23 +187,35 @@ def curvature_acceleration(model, q: Array, qdot: Array) -> Float[Array, "3"]:
 
 def acceleration(model, y: Array) -> Float[Array, "3"]:
     """The acceleration of the centre in space."""
-    q, qdot = y[0::2], y[1::2]
-    qddot = accelerations(model, q, qdot)
+    q, qdot = split(y)
+    qddot = accelerations(model, q, qdot, spin_of(model, y))
     tangent = jax.jvp(model.centre, (q,), (qddot,))[1]
     return tangent + curvature_acceleration(model, q, qdot)
 
 
-def friction_force(model, y: Array) -> Scalar:
-    """|f| = k m |a_t|, the static friction that rolling without slipping requires."""
+def friction_vector(model, y: Array) -> Float[Array, "3"]:
+    """The tangential contact force that rolling requires: -k m a_t for the rubber ball (the
+    torque about n is whatever keeps the spin 0), -k m (a_t - s n x dn/dt) for the marble."""
     accel = acceleration(model, y)
-    normal = model.unit_normal(y)
+    normal, normal_dot = normal_rate(model, *split(y))
     tangential = accel - (accel @ normal) * normal
-    return model.k * model.m * safe_sqrt(tangential @ tangential)
+    if model.rolling == "marble":
+        tangential = tangential - y[4] * jnp.cross(normal, normal_dot)
+    return -model.k * model.m * tangential
+
+
+def friction_force(model, y: Array) -> Scalar:
+    """|f|, the magnitude of the static friction that rolling without slipping requires."""
+    friction = friction_vector(model, y)
+    return safe_sqrt(friction @ friction)
 
 
 def kinetic_energy(model, y: Array) -> Scalar:
-    """T = m (1 + k) |v|^2 / 2, eq. (9): translation plus rolling."""
-    return 0.5 * model.m * (1 + model.k) * model.speed_squared(y[0::2], y[1::2])
+    """T = m (1 + k) |v|^2 / 2, eq. (9): translation plus rolling; the marble adds m k s^2 / 2."""
+    translation = 0.5 * model.m * (1 + model.k) * model.speed_squared(*split(y))
+    if model.rolling == "marble":
+        return translation + 0.5 * model.m * model.k * y[4] ** 2
+    return translation
 
 
 def rate_scale(model, length: Scalar, speed: Scalar, slope: Scalar, rate: Scalar) -> Scalar:

@@ -11,6 +11,14 @@ quadratures. Roots are bracketed on a geometric grid and refined by bisection (o
 quadratures substitute rho = rho_min + (rho_max - rho_min)(1 - cos u)/2, which removes the
 inverse-square-root endpoint singularities, and use Gauss-Legendre nodes in u.
 
+The marble (rolling="marble") exchanges L and its spin s along the meridian, linearly in
+(L, s) with rho as the variable (Routh's reduction, `_routh`): with L(rho), s(rho) from it,
+
+    V_eff(rho) = (1 + k) m L(rho)^2 / (2 rho^2) + m k s(rho)^2 / 2 + m g f(rho),
+
+and everything above holds with phidot = L(rho) / rho^2. Its separatrices are for a start
+without spin.
+
 Precision: E - V_eff is a difference, so for nearly circular orbits it loses digits. The
 quadratures agree with integration to 1e-6 and better down to a radial amplitude of about 1e-3
 of rho, lose accuracy below it (4e-5 at 1e-4), and return nan where the difference can no longer
@@ -28,6 +36,7 @@ import optimistix as optx
 from ._checks import concrete_values
 from ._integrate import simulate
 from ._model import RollingSphere
+from ._routh import Reduction, circular_spin_correction, compiled_for_the_marble, marble_orbit
 from ._status import Status
 from ._types import Array, ArrayLike, Scalar, State
 
@@ -57,6 +66,12 @@ def effective_potential_criterion(model: RollingSphere, rho: ArrayLike) -> Array
     return jnp.vectorize(model.surface.slope)(jnp.asarray(rho, dtype=float)) ** 2
 
 
+def _start(model: RollingSphere, rho0, rhodot0, phidot0=0.0) -> Array:
+    """The state (rho0, rhodot0, 0, phidot0[, 0]): the marble starts without spin."""
+    parts = [rho0, rhodot0, jnp.zeros_like(rho0), phidot0 + jnp.zeros_like(rho0)]
+    return jnp.stack(parts + [jnp.zeros_like(rho0)] * (len(model.state_names) - 4))
+
+
 def _check(model: RollingSphere, y0: Array) -> Array:
     """y0, after checking that the model conserves energy and that y0 is a valid state."""
     if model.drag is not None or model.rolling_resistance is not None:
@@ -71,10 +86,28 @@ def _check(model: RollingSphere, y0: Array) -> Array:
     )
 
 
-def _excess(model: RollingSphere, y0: State):
-    """D(rho) = E - V_eff(rho), which is m (1 + k)(1 + f'^2) rhodot^2 / 2 along the orbit."""
+def _orbit(model: RollingSphere, y0: State):
+    """(D, phidot): D(rho) = E - V_eff(rho), which is m (1 + k)(1 + f'^2) rhodot^2 / 2 along the
+    orbit, and phidot(rho); for the marble through Routh's reduction."""
+    if model.rolling == "marble":
+        return marble_orbit(model, y0)
     energy, lz = model.energy(y0), model.angular_momentum(y0)
-    return lambda rho: energy - effective_potential(model, rho, lz)
+    return (
+        lambda rho: energy - effective_potential(model, rho, lz),
+        lambda rho: lz / (model.m * rho**2),
+    )
+
+
+@compiled_for_the_marble
+def reduced_momentum_and_spin(model: RollingSphere, y0: ArrayLike, rho: ArrayLike) -> Array:
+    """(rho^2 phidot, spin) where the marble's frictionless orbit through y0 passes rho (Routh's
+    reduction; any rho between the inner edge and 1e12 rho0, reached or not)."""
+    y0 = _check(model, jnp.asarray(y0, dtype=float))
+    if model.rolling != "marble":
+        raise ValueError("reduced_momentum_and_spin is for a RollingSphere with rolling='marble'.")
+    reduction = Reduction.build(model, y0[0])
+    at = lambda r: reduction.momentum_and_spin(r, y0[0] ** 2 * y0[3], y0[4])  # noqa: E731
+    return jnp.vectorize(at, signature="()->(2)")(jnp.asarray(rho, dtype=float))
 
 
 def _inward_grid(rho0: Scalar, edge: Scalar) -> Array:
@@ -135,15 +168,25 @@ def _threshold(model: RollingSphere, rho0: Scalar, rhodot0: Scalar):
     """W(rho): the phidot0^2 at which E = V_eff(rho) for a start at (rho0, rhodot0).
 
     With w = phidot0^2, E - V_eff(rho) = m (1 + k) rho0^2 (rho0^2 / rho^2 - 1) (W(rho) - w) / 2, so
-    inside rho0 the sign of E - V_eff is that of W - w, and outside it the opposite.
+    inside rho0 the sign of E - V_eff is that of W - w, and outside it the opposite. The marble
+    (started without spin, so that L = Phi_LL L0 and s = Phi_sL L0) replaces rho0^2 - rho^2 by
+    rho0^2 Phi_LL^2 - rho^2 + k rho0^2 rho^2 Phi_sL^2 / (1 + k).
     """
-    start = jnp.stack([rho0, rhodot0, jnp.zeros_like(rho0), jnp.zeros_like(rho0)])
-    base = model.energy(start)
+    base = model.energy(_start(model, rho0, rhodot0))
     mk = model.m * (1 + model.k)
+    if model.rolling == "marble":
+        reduction = Reduction.build(model, rho0)
+        column = lambda rho: reduction.matrix(rho)[:, 0]  # noqa: E731
+    else:
+        column = lambda rho: jnp.stack([jnp.ones_like(rho), jnp.zeros_like(rho)])  # noqa: E731
 
     def threshold(rho):
         numerator = 2 * (base - model.m * model.g * model.surface.height(rho)) * rho**2
-        return numerator / (mk * rho0**2 * (rho0**2 - rho**2))
+        momentum, spin = column(rho)
+        barrier = (
+            rho0**2 * momentum**2 - rho**2 + model.k * rho0**2 * rho**2 * spin**2 / (1 + model.k)
+        )
+        return numerator / (mk * rho0**2 * barrier)
 
     return threshold
 
@@ -155,11 +198,13 @@ def _barriers(model: RollingSphere, rho0: Scalar, rhodot0: Scalar):
     outward = _outward_grid(rho0)
     inner_values = jax.vmap(threshold)(inward)
     outer_values = jax.vmap(threshold)(outward)
-    inner = _extremum(threshold, inward, jnp.argmin(inner_values))
-    outer = _extremum(threshold, outward, jnp.argmax(outer_values))
+    # nan where a marble's reduction ends (the slope passed MAX_SLOPE): skipped
+    inner = _extremum(threshold, inward, jnp.nanargmin(inner_values))
+    outer = _extremum(threshold, outward, jnp.nanargmax(outer_values))
     return threshold, (inward, inner), (outward, outer, outer_values)
 
 
+@compiled_for_the_marble
 def turning_points(model: RollingSphere, y0: ArrayLike) -> tuple[Array, Array]:
     """(rho_min, rho_max) of the frictionless orbit through y0, from E - V_eff = 0.
 
@@ -168,7 +213,7 @@ def turning_points(model: RollingSphere, y0: ArrayLike) -> tuple[Array, Array]:
     itself a turning point.
     """
     y0 = _check(model, jnp.asarray(y0, dtype=float))
-    excess = _excess(model, y0)
+    excess, _ = _orbit(model, y0)
     rho0 = y0[0]
     _, (inward, inner), (outward, outer, _) = _barriers(model, rho0, y0[1])
     rho_min, _ = _first_root(excess, rho0, inward, inner)
@@ -188,27 +233,31 @@ def classify(model: RollingSphere, y0: ArrayLike) -> Motion | Array:
     return Motion(int(concrete)) if concrete is not None and concrete.ndim == 0 else code
 
 
-def _quadrature(model: RollingSphere, y0: Array, weight, rho_min, rho_max) -> Array:
-    """2 * integral of weight(rho) / |rhodot(rho)| over [rho_min, rho_max]; nan if not bound."""
-    excess = _excess(model, y0)
+def _quadrature(model: RollingSphere, y0: Array, angular, rho_min, rho_max) -> Array:
+    """2 * integral of (phidot if angular else 1) / |rhodot(rho)| over [rho_min, rho_max]; nan
+    if not bound."""
+    excess, phidot = _orbit(model, y0)
+    weight = phidot if angular else jnp.ones_like
     u = jnp.pi * (jnp.asarray(_NODES) + 1) / 2
     span = rho_max - rho_min
     rho = rho_min + span * (1 - jnp.cos(u)) / 2
     slope = jax.vmap(model.surface.slope)(rho)
     inertia = model.m * (1 + model.k) * (1 + slope**2)
     speed = jnp.sqrt(2 * jnp.maximum(jax.vmap(excess)(rho), 0.0) / inertia)
-    integrand = weight(rho) * (span * jnp.sin(u) / 2) / speed
+    integrand = jax.vmap(weight)(rho) * (span * jnp.sin(u) / 2) / speed
     value = 2 * (jnp.pi / 2) * jnp.sum(jnp.asarray(_WEIGHTS) * integrand)
     bound = jnp.isfinite(rho_min) & jnp.isfinite(rho_max) & jnp.isfinite(value)
     return jnp.where(bound, value, jnp.nan)
 
 
+@compiled_for_the_marble
 def radial_period(model: RollingSphere, y0: ArrayLike) -> Array:
     """The time from one apocentre to the next, 2 * integral of d rho / |rhodot|."""
     y0 = jnp.asarray(y0, dtype=float)
-    return _quadrature(model, y0, jnp.ones_like, *turning_points(model, y0))
+    return _quadrature(model, y0, False, *turning_points(model, y0))
 
 
+@compiled_for_the_marble
 def apsidal_angle(model: RollingSphere, y0: ArrayLike) -> Array:
     """phi swept from one apocentre to the next, 2 * integral of phidot / |rhodot| d rho.
 
@@ -216,9 +265,7 @@ def apsidal_angle(model: RollingSphere, y0: ArrayLike) -> Array:
     cone.
     """
     y0 = jnp.asarray(y0, dtype=float)
-    lz = model.angular_momentum(y0)
-    weight = lambda rho: lz / (model.m * rho**2)  # noqa: E731
-    return _quadrature(model, y0, weight, *turning_points(model, y0))
+    return _quadrature(model, y0, True, *turning_points(model, y0))
 
 
 def _radial_rate(t, y, model):
@@ -239,11 +286,14 @@ def measure_orbit(
     y0 = jnp.asarray(y0, dtype=float)
     keys = ("rho_min", "rho_max", "radial_period", "apsidal_angle")
     rho_min, rho_max = turning_points(model, y0)
-    period = _quadrature(model, y0, jnp.ones_like, rho_min, rho_max)
+    period = radial_period(model, y0)
     if not bool(jnp.isfinite(period)):
         return dict.fromkeys(keys, jnp.asarray(jnp.nan))
-    lz = model.angular_momentum(y0)
-    start = jnp.stack([rho_max, 0.0, 0.0, lz / (model.m * rho_max**2)])
+    if model.rolling == "marble":
+        momentum, spin = reduced_momentum_and_spin(model, y0, rho_max)
+        start = _start(model, rho_max, 0.0, momentum / rho_max**2).at[4].set(spin)
+    else:
+        start = _start(model, rho_max, 0.0, model.angular_momentum(y0) / (model.m * rho_max**2))
     quarters = simulate(
         model, start, 0.75 * period, ts=jnp.stack([0.25, 0.75]) * period, rtol=rtol, atol=atol
     )
@@ -278,10 +328,12 @@ def circular_phidot(model: RollingSphere, rho: ArrayLike) -> Array:
 
 
 def circular_orbit_stable(model: RollingSphere, rho: ArrayLike) -> Array:
-    """Whether the circular orbit at rho is stable: V_eff'' > 0, i.e. 3 + rho f''/f' > 0."""
+    """Whether the circular orbit at rho is stable: V_eff'' > 0, i.e. 3 + rho f''/f' > 0 (plus
+    the marble's kappa f' (f' - rho psi'), for a circular orbit without spin)."""
     rho = jnp.asarray(rho, dtype=float)
     slope, curvature = _slope_and_curvature(model, rho)
-    return (slope > 0) & (3 * slope + rho * curvature > 0)
+    correction = slope * circular_spin_correction(model, rho)
+    return (slope > 0) & (3 * slope + rho * curvature + correction > 0)
 
 
 def small_oscillation_apsidal_angle(model: RollingSphere, rho: ArrayLike) -> Array:
@@ -289,11 +341,14 @@ def small_oscillation_apsidal_angle(model: RollingSphere, rho: ArrayLike) -> Arr
 
     Derivation: with L_z^2 = m^2 rho^4 phidot_c^2 and rho phidot_c^2 = g f'/(1 + k),
     V_eff'' = m (1 + k) phidot_c^2 (3 + rho f''/f'), so radial oscillations have
-    kappa^2 = V_eff'' / (m (1 + k)(1 + f'^2)), and the angle is 2 pi phidot_c / kappa.
+    kappa^2 = V_eff'' / (m (1 + k)(1 + f'^2)), and the angle is 2 pi phidot_c / kappa. The marble
+    (circular orbit without spin) adds kappa f' (f' - rho psi') to 3 + rho f''/f', kappa =
+    k/(1 + k), tan psi = f' (docs/models.md).
     """
     rho = jnp.asarray(rho, dtype=float)
     slope, curvature = _slope_and_curvature(model, rho)
-    return 2 * jnp.pi * jnp.sqrt((1 + slope**2) / (3 + rho * curvature / slope))
+    stiffness = 3 + rho * curvature / slope + circular_spin_correction(model, rho)
+    return 2 * jnp.pi * jnp.sqrt((1 + slope**2) / stiffness)
 
 
 def _extremum(fn, grid: Array, index: Array) -> Array:
@@ -301,9 +356,11 @@ def _extremum(fn, grid: Array, index: Array) -> Array:
     last = grid.shape[0] - 1
     a, b = grid[jnp.maximum(index - 1, 0)], grid[jnp.minimum(index + 1, last)]
     extremum = _bisect(jax.grad(fn), jnp.minimum(a, b), jnp.maximum(a, b))
-    return jnp.where((index > 0) & (index < last), extremum, grid[index])
+    inside = (index > 0) & (index < last) & jnp.isfinite(fn(a)) & jnp.isfinite(fn(b))
+    return jnp.where(inside, extremum, grid[index])
 
 
+@compiled_for_the_marble
 def critical_phidot(
     model: RollingSphere, rho0: ArrayLike, rhodot0: ArrayLike = 0.0
 ) -> tuple[Array, Array]:
@@ -321,7 +378,7 @@ def critical_phidot(
     """
     rho0 = jnp.asarray(rho0, dtype=float)
     rhodot0 = jnp.asarray(rhodot0, dtype=float)
-    _check(model, jnp.stack([rho0, rhodot0, jnp.zeros_like(rho0), jnp.zeros_like(rho0)]))
+    _check(model, _start(model, rho0, rhodot0))
     threshold, (_, inner), (_, outer, values) = _barriers(model, rho0, rhodot0)
     fall = jnp.where(
         model.surface.inner_edge() > 0, jnp.sqrt(jnp.maximum(threshold(inner), 0.0)), jnp.nan

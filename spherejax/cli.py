@@ -27,8 +27,8 @@ from ._status import NUMERICAL_FAILURES, Status
 
 EPILOG = """configuration files (TOML): [surface] kind = "power" | "revolution" | "paraboloid" |
 "grid", a, h, n, b, file (grid: NPZ of x, y, z or CSV of x,y,z rows); [sphere] k, m, g,
-mu_static, rolling_resistance, radius; [drag] coeffs; [initial] rho, rhodot, phi, phidot
-(power) or x, xdot, y, ydot;
+mu_static, rolling_resistance, radius, rolling = "rubber" | "marble"; [drag] coeffs; [initial]
+rho, rhodot, phi, phidot (power) or x, xdot, y, ydot, and spin (marble);
 [run] t1, num_points, rtol, atol, max_steps;
 [sweep] store, chunk_size, num_points, resume, [sweep.axes] name = [values] | {start, stop, num}
 (names: state components or parameter paths such as "surface.a");

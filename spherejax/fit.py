@@ -4,6 +4,8 @@
 - `fit_trajectory`: surface, drag and initial state from observed positions, with standard
   errors from the Gauss-Newton covariance and a report of degenerate selections.
 - `fit_closed_orbits`: a flexible profile on which near-circular orbits do not precess.
+- `compare_fits`: which of several models (the rubber ball or the marble) fits one data set,
+  by AIC and BIC, with each fit's parameters and standard errors.
 
 Parameters are chosen by path into the model ("surface.a", "k", "drag.coeffs", ...); the
 initial state by component names ("rho", "rhodot", "phi", "phidot") or `fit_y0=True` for all.
@@ -22,6 +24,7 @@ import numpy as np
 
 from . import analysis
 from ._abstract_model import AbstractModel
+from ._comparison import ModelComparison, compare_fits  # noqa: F401 (public here)
 from ._integrate import simulate
 from ._model import RollingSphere
 from ._optimise import Parametrisation, adam, levenberg_marquardt
@@ -42,8 +45,10 @@ class FitResult:
     **Fields:** `model` and `y0` (fitted); `values` ({path or state name: fitted value});
     `loss` (final); `history` (loss per step); `steps`; `converged`; `message`; for
     `fit_trajectory` also `stderr` ({name: standard error}, NaN where degenerate),
-    `covariance`, `noise` (the residual standard deviation) and `degenerate` (names involved
-    in a singular direction, empty when the covariance is regular).
+    `estimates` ({name: fitted number}, named like `stderr`: "drag.coeffs[0]", ...),
+    `fitted_positions` (the fitted model's positions at the observed times, like `xy_obs`),
+    `covariance`, `noise` (the residual standard deviation), `num_residuals` and `degenerate`
+    (names involved in a singular direction, empty when the covariance is regular).
     """
 
     model: AbstractModel
@@ -55,8 +60,11 @@ class FitResult:
     converged: bool
     message: str
     stderr: dict | None = None
+    estimates: dict | None = None
+    fitted_positions: np.ndarray | None = None
     covariance: np.ndarray | None = None
     noise: float | None = None
+    num_residuals: int | None = None
     degenerate: tuple[str, ...] = ()
 
 
@@ -339,7 +347,9 @@ def fit_trajectory(
     stderr = dict(zip(names, errors, strict=True))
     result = _result(
         setup, outcome, final, stderr=stderr, covariance=covariance, noise=noise,
-        degenerate=degenerate,
+        estimates=dict(zip(names, np.asarray(flat).tolist(), strict=True)),
+        fitted_positions=np.asarray(observed) + np.asarray(final).reshape(observed.shape),
+        num_residuals=int(final.size), degenerate=degenerate,
     )  # fmt: skip
     if degenerate:
         result.message += (

@@ -72,7 +72,7 @@ def _surface_patch(traj: Trajectory, resolution: int):
     if isinstance(traj.model, RollingSphere):
         return _surface_ring(traj, _finite(traj, "rho")[0], resolution)
     surface = traj.model.surface
-    contact = np.asarray(traj.ys)[:, 0::2]
+    contact = np.asarray(traj.ys)[:, 0:4:2]
     contact = contact[np.all(np.isfinite(contact), axis=1)]
     low, high = contact.min(axis=0), contact.max(axis=0)
     pad = np.maximum(0.15 * (high - low), 0.1 * np.max(np.abs(contact)) + 1e-12)
@@ -153,24 +153,31 @@ STATE_LABELS = {
     "xdot": r"$\dot x$ [m/s]",
     "y": "contact y [m]",
     "ydot": r"$\dot y$ [m/s]",
+    "spin": r"spin $r\,\omega\cdot\hat n$ [m/s]",
 }
 
 
 def coordinates(traj: Trajectory, title: str | None = None) -> Figure:
     """The state against time: rho, rhodot, phi and phidot like the paper's Figs. 15-16, or a
-    ball's contact x, xdot, y, ydot."""
+    ball's contact x, xdot, y, ydot; a marble's spin below them."""
     _finite(traj, "t")  # one trajectory only
     states = np.asarray(traj.ys)
     keep = np.all(np.isfinite(states), axis=1)
     t, values = np.asarray(traj.t)[keep], states[keep].T
     labels = [STATE_LABELS.get(name, name) for name in traj.model.state_names]
-    fig = Figure(figsize=(8, 6), layout="constrained")
-    axes = fig.subplots(2, 2, sharex=True)
-    for ax, value, label in zip(axes.flat, values, labels, strict=True):
+    rows = (len(labels) + 1) // 2
+    fig = Figure(figsize=(8, 3 * rows), layout="constrained")
+    axes = fig.subplots(rows, 2, sharex=True, squeeze=False)
+    for ax, value, label in zip(axes.flat, values, labels, strict=False):
         ax.plot(t, value, lw=0.8)
         ax.set_ylabel(label)
-    for ax in axes[1]:
+    for ax in axes.flat[len(labels) :]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
         ax.set_xlabel("t [s]")
+    if len(labels) % 2:
+        axes[-2, 1].xaxis.set_tick_params(labelbottom=True)
+        axes[-2, 1].set_xlabel("t [s]")
     fig.suptitle(f"{title or 'coordinates and rates'}\n{status_line(traj)}", fontsize="medium")
     return fig
 

@@ -282,8 +282,10 @@ def test_sweeps_and_fits_take_surface_paths():
 def test_bad_values_are_refused_with_a_message():
     with pytest.raises(ValueError, match="radius=-0.1 is not allowed"):
         sj.RollingBall(sj.Paraboloid(), radius=-0.1)
-    with pytest.raises(ValueError, match="marble"):
-        sj.RollingBall(sj.Paraboloid(), rolling="marble")
+    for model in (sj.RollingBall, sj.RollingSphere):
+        surface = sj.Paraboloid() if model is sj.RollingBall else sj.PowerSurface()
+        with pytest.raises(ValueError, match="rolling must be 'rubber' or 'marble', got 'glass'"):
+            model(surface, rolling="glass")
     with pytest.raises(ValueError, match="surface z = f"):
         sj.RollingBall(sj.PowerSurface())
     x = np.linspace(0, 1, 5)

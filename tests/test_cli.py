@@ -50,7 +50,8 @@ def test_simulate_a_case_with_every_output(tmp_path, capsys):
     # Samples follow the solution up to the lift-off, and the CSV has a plain header of every
     # quantity, so pandas reads it as it is.
     table = pandas.read_csv(tmp_path / "run.csv")
-    assert list(table.columns) == ["t", *spherejax.RollingSphere.observables]
+    observables = spherejax.RollingSphere(spherejax.PowerSurface()).observables
+    assert list(table.columns) == ["t", *observables]
     assert len(table) == 101 and np.all(np.isfinite(table.to_numpy()))
     assert table["t"].iloc[-1] == pytest.approx(0.3507654, abs=1e-6)
     assert (tmp_path / "run.png").stat().st_size > 10_000
@@ -65,7 +66,8 @@ def test_simulate_writes_npz_and_netcdf_with_every_quantity(tmp_path, capsys, su
     assert cli.main(argv) == 0
     if suffix == ".npz":
         data = np.load(out, allow_pickle=False)
-        assert set(data.files) >= {"t", *spherejax.RollingSphere.observables, "status", "t_end"}
+        observables = spherejax.RollingSphere(spherejax.PowerSurface()).observables
+        assert set(data.files) >= {"t", *observables, "status", "t_end"}
         energy = data["energy"]
     else:
         data = xarray.open_dataset(out)
@@ -183,6 +185,14 @@ BAD_CONFIGS = {
         {"surface": 'kind = "paraboloid"\na = 1'},
         "initial.rho does not apply to [surface] kind = 'paraboloid'; its state is x, xdot",
     ),
+    "a rubber ball's spin": (
+        {"initial": "rho = 1.0\nphidot = 1.0\nspin = 0.1"},
+        "initial.spin does not apply to [surface] kind = 'power' with rolling = 'rubber'",
+    ),
+    "unknown rolling": (
+        {"sphere": 'rolling = "glass"'},
+        'sphere.rolling = \'glass\' must be "rubber" or "marble"',
+    ),
     "negative radius": ({"sphere": "radius = -1"}, "sphere.radius = -1 must be a finite number"),
     "radius of the point model": ({"sphere": "radius = 0.1"}, "sphere.radius needs a ball"),
     "missing height map": (
@@ -238,6 +248,21 @@ def test_simulate_a_ball_on_a_paraboloid_and_on_a_height_map(tmp_path, capsys):
         assert reports[name]["energy_drift_relative"] < 1e-8
     # The height map samples the same paraboloid, and follows it to the spline's accuracy.
     assert abs(reports["grid"]["rho_max"] - reports["paraboloid"]["rho_max"]) < 1e-3
+
+
+def test_simulate_a_marble_with_spin(tmp_path, capsys):
+    path = tmp_path / "marble.toml"
+    path.write_text(
+        '[surface]\nkind = "paraboloid"\na = 1.0\nb = -0.3\n[sphere]\nrolling = "marble"\n'
+        "[initial]\nx = 0.8\nydot = 0.8\nspin = 0.1\n[run]\nt1 = 3.0\n"
+    )
+    out = tmp_path / "marble.csv"
+    assert cli.main(["simulate", str(path), "--json", "--out", str(out)]) == 0
+    report = _json(capsys)
+    assert report["status"].startswith("SUCCESS") and report["energy_drift_relative"] < 1e-8
+    table = pandas.read_csv(out, comment="#")
+    assert "spin" in table.columns and abs(table["spin"].iloc[0] - 0.1) < 1e-12
+    assert abs(table["spin"].iloc[-1] - 0.1) > 1e-3  # driven by the saddle
 
 
 def test_warnings_are_one_line(tmp_path, capsys):

@@ -9,7 +9,7 @@ def test_to_xarray_has_every_quantity_with_units_and_the_model():
     case = sj.cases.special_case(5)
     traj = sj.simulate(case.model, case.y0, 1.0, num_points=11)
     data = traj.to_xarray()
-    assert set(sj.RollingSphere.observables) <= set(data.data_vars)
+    assert set(case.model.observables) <= set(data.data_vars)
     assert data["energy"].attrs["units"] == "J" and data["t"].attrs["units"] == "s"
     assert data.attrs["surface.n"] == -1.0 and data.attrs["k"] == 0.0
     assert int(data["status"]) == sj.Status.LIFTOFF and "LIFTOFF" in data.attrs["message"]
@@ -23,4 +23,4 @@ def test_a_batch_exports_one_status_per_trajectory():
     batch = sj.simulate(case.model, np.stack([case.y0, case.y0 * 1.1]), 1.0, num_points=5)
     data = batch.to_xarray()
     assert data["rho"].dims == ("trajectory", "t") and data["status"].dims == ("trajectory",)
-    assert list(batch.observables()) == ["t", *sj.RollingSphere.observables]
+    assert list(batch.observables()) == ["t", *case.model.observables]
