@@ -179,9 +179,10 @@ def _check_kind(path, data: dict, kind: str) -> None:
     names += ("spin",) if rolling == "marble" else ()
     for key in data.get("initial", {}):
         if key not in names:
+            hint = ' (a spin needs [sphere] rolling = "marble")' if key == "spin" else ""
             raise ConfigError(
-                f"{path}: initial.{key} does not apply to [surface] kind = {kind!r} with "
-                f"rolling = {rolling!r}; its state is {', '.join(names)}"
+                f"{path}: initial.{key} does not apply to [surface] kind = {kind!r}; its state "
+                f"is {', '.join(names)}{hint}"
             )
 
 

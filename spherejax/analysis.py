@@ -53,7 +53,15 @@ class Motion(enum.IntEnum):
 
 
 def effective_potential(model: RollingSphere, rho: ArrayLike, Lz: ArrayLike) -> Array:
-    """V_eff(rho) = (1 + k) L_z^2 / (2 m rho^2) + m g f(rho), eq. (31) for any surface."""
+    """V_eff(rho) = (1 + k) L_z^2 / (2 m rho^2) + m g f(rho), eq. (31) for any surface.
+
+    The rubber ball's: a marble's L_z changes with rho (Routh's reduction), so its V_eff is a
+    property of the orbit (`turning_points` and the quadratures use it)."""
+    if model.rolling == "marble":
+        raise ValueError(
+            "effective_potential(model, rho, Lz) is the rubber ball's; a marble's L_z is not "
+            "conserved, so use turning_points, radial_period or apsidal_angle with its y0."
+        )
     rho = jnp.asarray(rho, dtype=float)
     height = jnp.vectorize(model.surface.height)(rho)
     return (1 + model.k) * jnp.asarray(Lz) ** 2 / (

@@ -187,7 +187,7 @@ BAD_CONFIGS = {
     ),
     "a rubber ball's spin": (
         {"initial": "rho = 1.0\nphidot = 1.0\nspin = 0.1"},
-        "initial.spin does not apply to [surface] kind = 'power' with rolling = 'rubber'",
+        'its state is rho, rhodot, phi, phidot (a spin needs [sphere] rolling = "marble")',
     ),
     "unknown rolling": (
         {"sphere": 'rolling = "glass"'},

@@ -188,6 +188,21 @@ def test_case_6_a_marble_stays_in_orbit_where_the_rubber_ball_falls_in():
     )  # fmt: skip
 
 
+def test_a_sweep_of_marbles_stores_the_spin_and_the_effective_potential_is_refused(tmp_path):
+    model = sj.RollingBall(SADDLE_LANDSCAPE, k=0.4, rolling="marble")
+    y0s, _ = sj.sweep_grid([0.4, 0.1, -0.3, 0.5, 0.0], {"spin": [-0.2, 0.0, 0.2]}, model=model)
+    store = str(tmp_path / "marbles.zarr")
+    result = sj.sweep(model, y0s, 2.0, store=store, num_points=5, progress=False)
+    assert list(result.status) == [0, 0, 0] and np.shape(result.final) == (3, 5)
+    single = sj.simulate(model, y0s[2], 2.0, num_points=2, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(result.final[2], single.y_end, rtol=1e-8, atol=1e-10)
+    assert np.all(result.energy_drift < 1e-8)
+    again = sj.sweep(model, y0s, 2.0, store=store, num_points=5, progress=False)  # resumed
+    np.testing.assert_array_equal(again.final, result.final)
+    with pytest.raises(ValueError, match="a marble's L_z is not conserved"):
+        analysis.effective_potential(sj.RollingSphere(sj.PowerSurface(), rolling="marble"), 1, 1)
+
+
 def test_a_model_comparison_picks_the_model_that_generated_the_data():
     surface = sj.Paraboloid(1.0, -0.3)
     ts = np.linspace(0.0, 5.0, 40)
