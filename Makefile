@@ -4,6 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DOCS_STAMP := $(VENV)/.installed-docs
+PYTHON_SOURCES := spherejax tests benchmarks docs/audit docs/execute_notebooks.py
 
 .PHONY: demo test docs lint format bench clean
 
@@ -21,20 +22,22 @@ demo: $(STAMP)
 	$(BIN)/spherejax reproduce --out figures
 
 test: $(STAMP)
-	$(BIN)/ruff check spherejax tests benchmarks docs/audit
-	$(BIN)/ruff format --check spherejax tests benchmarks docs/audit
+	$(BIN)/ruff check $(PYTHON_SOURCES)
+	$(BIN)/ruff format --check $(PYTHON_SOURCES)
 	$(BIN)/python -m pytest
 
-# The documentation site: the docs, the API reference and the notebooks, executed.
+# The documentation site: the docs, the API reference and the notebooks, executed (the copies
+# that `make test` wrote are reused while they are newer than the notebook and the library).
 docs: $(DOCS_STAMP)
-	MPLBACKEND=Agg $(BIN)/mkdocs build --strict
+	MPLBACKEND=Agg $(BIN)/python docs/execute_notebooks.py
+	$(BIN)/mkdocs build --strict
 
 lint: $(STAMP)
-	$(BIN)/ruff check spherejax tests benchmarks docs/audit
+	$(BIN)/ruff check $(PYTHON_SOURCES)
 
 format: $(STAMP)
-	$(BIN)/ruff format spherejax tests benchmarks docs/audit
-	$(BIN)/ruff check --fix spherejax tests benchmarks docs/audit
+	$(BIN)/ruff format $(PYTHON_SOURCES)
+	$(BIN)/ruff check --fix $(PYTHON_SOURCES)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/eom_overhead.py

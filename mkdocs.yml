@@ -32,7 +32,7 @@ plugins:
             filters: ["!^_"]
   - mkdocs-jupyter:
       include: ["notebooks/*.ipynb"]
-      execute: true
+      execute: false
       allow_errors: false
       include_source: true
 nav:

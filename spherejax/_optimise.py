@@ -34,14 +34,17 @@ def _kind(path: str) -> str:
     return "linear"
 
 
-@dataclasses.dataclass(frozen=True)
-class Parametrisation:
-    """Maps between the fitted model and initial state and one unconstrained vector u."""
+class Parametrisation(eqx.Module):
+    """Maps between the fitted model and initial state and one unconstrained vector u.
+
+    A pytree (its arrays are leaves, its names static), so that fits of models of one structure
+    share their compiled optimiser steps (see `levenberg_marquardt`).
+    """
 
     model: AbstractModel
     y0: jax.Array
-    paths: tuple[str, ...]
-    state_names: tuple[str, ...]
+    paths: tuple[str, ...] = eqx.field(static=True)
+    state_names: tuple[str, ...] = eqx.field(static=True)
     scales: dict
 
     @classmethod
@@ -129,30 +132,41 @@ def _progress(steps: int, progress: bool, desc: str):
     return tqdm(total=steps, desc=desc, disable=not (progress and sys.stderr.isatty()))
 
 
+_LM_OPTIONS = {"jac": "fwd"}
+
+
+def _with_no_aux(u, residuals):
+    return residuals(u), None
+
+
+@eqx.filter_jit
+def _lm_init(solver, residuals, u0):
+    f_struct, aux_struct = jax.eval_shape(_with_no_aux, u0, residuals)
+    return solver.init(_with_no_aux, u0, residuals, _LM_OPTIONS, f_struct, aux_struct, frozenset())
+
+
+@eqx.filter_jit
+def _lm_step(solver, residuals, u, state):
+    u, state, _ = solver.step(_with_no_aux, u, residuals, _LM_OPTIONS, state, frozenset())
+    done, result = solver.terminate(_with_no_aux, u, residuals, _LM_OPTIONS, state, frozenset())
+    return u, state, done, result, 0.5 * jnp.sum(state.f_info.residual**2)
+
+
 def levenberg_marquardt(
-    residuals: Callable, u0: dict, *, steps: int, rtol: float, atol: float, progress: bool
+    residuals: eqx.Module, u0: dict, *, steps: int, rtol: float, atol: float, progress: bool
 ) -> OptimiseOutcome:
     """optimistix Levenberg-Marquardt, driven step by step for a history and a progress bar.
 
-    The Jacobian is forward mode (a few parameters against many residuals).
+    `residuals` is a callable pytree u -> residual vector (its data are leaves, not constants),
+    so a second fit of a model of the same structure reuses the compiled step. The Jacobian is
+    forward mode (a few parameters against many residuals).
     """
     solver = optx.LevenbergMarquardt(rtol=rtol, atol=atol)
-    fn = lambda u, args: (residuals(u), None)  # noqa: E731
-    options, tags = {"jac": "fwd"}, frozenset()
-    f_struct, aux_struct = jax.eval_shape(lambda: fn(u0, None))
-    state = eqx.filter_jit(solver.init)(fn, u0, None, options, f_struct, aux_struct, tags)
-
-    @eqx.filter_jit
-    def step(u, state):
-        u, state, _ = solver.step(fn, u, None, options, state, tags)
-        done, result = solver.terminate(fn, u, None, options, state, tags)
-        loss = 0.5 * jnp.sum(state.f_info.residual**2)
-        return u, state, done, result, loss
-
+    state = _lm_init(solver, residuals, u0)
     u, history = u0, []
     with _progress(steps, progress, "fit (Levenberg-Marquardt)") as bar:
         for i in range(steps):
-            new_u, state, done, result, loss = step(u, state)
+            new_u, state, done, result, loss = _lm_step(solver, residuals, u, state)
             if not all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(new_u)):
                 reason = "the optimiser produced a non-finite step"
                 return OptimiseOutcome(u, history, i, False, reason)

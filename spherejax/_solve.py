@@ -7,7 +7,10 @@ and a `dtmin` that stops (rather than forces) a collapsing step, so that every s
 bounded time with a status instead of an exception or a silent NaN.
 """
 
+import contextlib
+
 import diffrax
+import diffrax._integrate
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -102,6 +105,37 @@ def stage_loop(adjoint: diffrax.AbstractAdjoint) -> str | None:
     return None
 
 
+class _WithoutInputChecks:
+    """`equinox.internal` as diffrax's integrator sees it, except that `error_if` passes its
+    argument through (see `_checked_by_us`)."""
+
+    def __init__(self, module):
+        self._module = module
+
+    def __getattr__(self, name):
+        return getattr(self._module, name)
+
+    @staticmethod
+    def error_if(x, pred, msg):
+        return x
+
+
+@contextlib.contextmanager
+def _checked_by_us():
+    """Trace diffeqsolve without its run-time checks of its inputs (saveat.ts sorted and within
+    [t0, t1]; dt0's sign), which `simulate` makes before it solves.
+
+    Each such check is a host callback, and JAX writes no compiled function that holds a host
+    callback to its persistent cache: without this, no solve would ever be cached.
+    """
+    original = diffrax._integrate.eqxi
+    diffrax._integrate.eqxi = _WithoutInputChecks(original)
+    try:
+        yield
+    finally:
+        diffrax._integrate.eqxi = original
+
+
 def _status_from_result(result: diffrax.RESULTS, stop_status: Array) -> Array:
     """Map diffrax's result to an `sj.Status` code; `stop_status` is the status of the stop that
     fired, used where an event ended the solve.
@@ -115,6 +149,24 @@ def _status_from_result(result: diffrax.RESULTS, stop_status: Array) -> Array:
         status = jnp.where(result == failure, Status.NONFINITE, status)
     status = jnp.where(result == results.max_steps_reached, Status.MAX_STEPS, status)
     return jnp.where(result == results.event_occurred, stop_status, status)
+
+
+def _diffeqsolve(field, u0, watch, saveat, controller, t0, t1, options: SolveOptions):
+    return diffrax.diffeqsolve(
+        diffrax.ODETerm(field),
+        GuardedSolver(diffrax.Dopri8(scan_kind=stage_loop(options.adjoint))),
+        t0,
+        t1,
+        dt0=None,
+        y0=u0,
+        args=watch,
+        saveat=saveat,
+        stepsize_controller=controller,
+        max_steps=options.max_steps,
+        throw=False,
+        event=watch.event(EVENT_TIME_RTOL * float(jnp.finfo(u0.dtype).eps), t1 - t0),
+        adjoint=options.adjoint,
+    )
 
 
 def _solve_one(
@@ -140,21 +192,8 @@ def _solve_one(
     saveat = diffrax.SaveAt(
         subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)], solver_state=True
     )
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(field),
-        GuardedSolver(diffrax.Dopri8(scan_kind=stage_loop(options.adjoint))),
-        t0,
-        t1,
-        dt0=None,
-        y0=y0 / scales,
-        args=watch,
-        saveat=saveat,
-        stepsize_controller=controller,
-        max_steps=options.max_steps,
-        throw=False,
-        event=watch.event(EVENT_TIME_RTOL * float(jnp.finfo(y0.dtype).eps), t1 - t0),
-        adjoint=options.adjoint,
-    )
+    with _checked_by_us():
+        sol = _diffeqsolve(field, y0 / scales, watch, saveat, controller, t0, t1, options)
     # An event's time and state come from its root find, any other end from the last accepted
     # step (see GuardedSolver).
     stopped = sol.result == diffrax.RESULTS.event_occurred

@@ -18,6 +18,7 @@ import dataclasses
 from collections.abc import Sequence
 
 import diffrax
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -30,7 +31,7 @@ from ._model import RollingSphere
 from ._optimise import Parametrisation, adam, levenberg_marquardt
 from ._params import with_parameters
 from ._solve import SolveOptions
-from ._types import ArrayLike
+from ._types import Array, ArrayLike
 from .kepler import KeplerOrbit
 
 DEGENERACY_CONDITION = 1e10
@@ -132,44 +133,51 @@ def _polar_samples(traj):
     return rho, (x * xdot + y * ydot) / safe, jnp.arctan2(y, x), (x * ydot - y * xdot) / safe**2
 
 
-def _orbit_residuals(
-    setup: Parametrisation, target: KeplerOrbit, revolutions, num_points, solve_options=None
-):
-    """residuals(adjoint) -> (u -> residual vector) for `fit_to_orbit`.
+class _OrbitResiduals(eqx.Module):
+    """u -> residuals of `fit_to_orbit`: a pytree, so that fits share compiled steps.
 
     A Kepler orbit keeps its energy (vis-viva) and its eccentricity (Laplace-Runge-Lenz)
     vector e = (h rho phidot / GM - 1) rho_hat - (h rhodot / GM) phi_hat, h = rho^2 phidot.
     """
+
+    setup: Parametrisation
+    target: KeplerOrbit
+    ts: Array
+    solve_options: SolveOptions | None
+    adjoint: diffrax.AbstractAdjoint | None
+
+    def __call__(self, u):
+        m, start = self.setup.unpack(u)
+        ts, target = self.ts, self.target
+        traj = simulate(m, start, ts[-1], ts=ts, **_solve(self.solve_options, self.adjoint))
+        polar = _polar_samples(traj)
+        reached = jnp.isfinite(polar[0])
+        rho = _masked(polar[0], reached, 1.0)
+        rhodot, phi = _masked(polar[1], reached, 0.0), _masked(polar[2], reached, 0.0)
+        phidot = _masked(polar[3], reached, 0.0)
+        a, e, gm = target.semi_major_axis, target.eccentricity, target.GM
+        vis_viva = (rhodot**2 + rho**2 * phidot**2 - gm * (2 / rho - 1 / a)) * a / gm
+        h = rho**2 * phidot
+        radial, tangential = h * rho * phidot / gm - 1, -h * rhodot / gm
+        ex = radial * jnp.cos(phi) - tangential * jnp.sin(phi)
+        ey = radial * jnp.sin(phi) + tangential * jnp.cos(phi)
+        if target.periapsis_angle is None:  # orientation free: e fixed, no precession
+            mean_x, mean_y = jnp.mean(ex), jnp.mean(ey)
+            size = jnp.sqrt(mean_x**2 + mean_y**2) - e
+            parts = [vis_viva, ex - mean_x, ey - mean_y, jnp.broadcast_to(size, ex.shape)]
+        else:
+            omega = target.periapsis_angle
+            parts = [vis_viva, ex - e * jnp.cos(omega), ey - e * jnp.sin(omega)]
+        scale = 1.0 / jnp.sqrt(ts.size)
+        return scale * jnp.concatenate([jnp.where(reached, p, 1.0) for p in parts])
+
+
+def _orbit_residuals(
+    setup: Parametrisation, target: KeplerOrbit, revolutions, num_points, solve_options=None
+):
+    """residuals(adjoint) -> (u -> residual vector) for `fit_to_orbit`."""
     ts = jnp.linspace(0.0, revolutions * target.period, num_points)
-    a, e, gm = target.semi_major_axis, target.eccentricity, target.GM
-    scale = 1.0 / jnp.sqrt(num_points)
-
-    def residuals(adjoint):
-        def fn(u):
-            m, start = setup.unpack(u)
-            traj = simulate(m, start, ts[-1], ts=ts, **_solve(solve_options, adjoint))
-            polar = _polar_samples(traj)
-            reached = jnp.isfinite(polar[0])
-            rho = _masked(polar[0], reached, 1.0)
-            rhodot, phi = _masked(polar[1], reached, 0.0), _masked(polar[2], reached, 0.0)
-            phidot = _masked(polar[3], reached, 0.0)
-            vis_viva = (rhodot**2 + rho**2 * phidot**2 - gm * (2 / rho - 1 / a)) * a / gm
-            h = rho**2 * phidot
-            radial, tangential = h * rho * phidot / gm - 1, -h * rhodot / gm
-            ex = radial * jnp.cos(phi) - tangential * jnp.sin(phi)
-            ey = radial * jnp.sin(phi) + tangential * jnp.cos(phi)
-            if target.periapsis_angle is None:  # orientation free: e fixed, no precession
-                mean_x, mean_y = jnp.mean(ex), jnp.mean(ey)
-                size = jnp.sqrt(mean_x**2 + mean_y**2) - e
-                parts = [vis_viva, ex - mean_x, ey - mean_y, jnp.broadcast_to(size, ex.shape)]
-            else:
-                omega = target.periapsis_angle
-                parts = [vis_viva, ex - e * jnp.cos(omega), ey - e * jnp.sin(omega)]
-            return scale * jnp.concatenate([jnp.where(reached, p, 1.0) for p in parts])
-
-        return fn
-
-    return residuals
+    return lambda adjoint: _OrbitResiduals(setup, target, ts, solve_options, adjoint)
 
 
 def fit_to_orbit(
@@ -220,7 +228,7 @@ def fit_to_orbit(
         setup, residuals, method=method, steps=steps, rtol=rtol, atol=atol,
         learning_rate=learning_rate, progress=progress, gradient=gradient,
     )  # fmt: skip
-    result = _result(setup, outcome, residuals(None)(outcome.u))
+    result = _result(setup, outcome, _evaluate(residuals(None), outcome.u))
     if result.converged and result.loss > loss_tol:
         result.converged = False
         result.message = (
@@ -231,20 +239,12 @@ def fit_to_orbit(
 
 
 def _flatten(values: dict):
-    """Names ("drag.coeffs[0]", ...), one flat vector in the user's order, and its inverse."""
-    keys = list(values)
-    sizes = [int(np.size(values[k])) for k in keys]
+    """Names ("drag.coeffs[0]", ...) and one flat vector, in the user's order."""
     names = []
-    for key, size in zip(keys, sizes, strict=True):
-        names.extend([key] if np.ndim(values[key]) == 0 else [f"{key}[{i}]" for i in range(size)])
-    flat = jnp.concatenate([jnp.ravel(values[k]) for k in keys])
-    splits = np.cumsum(sizes)[:-1]
-
-    def unflatten(vector):
-        parts = jnp.split(vector, splits)
-        return {k: p.reshape(np.shape(values[k])) for k, p in zip(keys, parts, strict=True)}
-
-    return names, flat, unflatten
+    for key, value in values.items():
+        size = int(np.size(value))
+        names.extend([key] if np.ndim(value) == 0 else [f"{key}[{i}]" for i in range(size)])
+    return names, jnp.concatenate([jnp.ravel(v) for v in values.values()])
 
 
 def _covariance(jacobian: np.ndarray, residual: np.ndarray, names: list[str]):
@@ -263,17 +263,69 @@ def _covariance(jacobian: np.ndarray, residual: np.ndarray, names: list[str]):
     return noise**2 * inverse / np.outer(norms, norms), noise, ()
 
 
-def _position_residuals(t_obs, observed, solve_options=None):
+class _Positions(eqx.Module):
     """(model, y0, adjoint) -> simulated minus observed positions, flattened."""
-    penalty = jnp.max(jnp.abs(observed))
 
-    def positions(m, start, adjoint):
-        traj = simulate(m, start, t_obs[-1], ts=t_obs, **_solve(solve_options, adjoint))
+    t_obs: Array
+    observed: Array
+    solve_options: SolveOptions | None
+
+    def __call__(self, m, start, adjoint):
+        t_obs, observed = self.t_obs, self.observed
+        traj = simulate(m, start, t_obs[-1], ts=t_obs, **_solve(self.solve_options, adjoint))
         xyz = jnp.stack([traj.x, traj.y, traj.z], axis=-1)[:, : observed.shape[1]]
         reached = jnp.isfinite(xyz)
+        penalty = jnp.max(jnp.abs(observed))
         return jnp.where(reached, _masked(xyz, reached, 0.0) - observed, penalty).ravel()
 
-    return positions
+
+def _position_residuals(t_obs, observed, solve_options=None) -> _Positions:
+    return _Positions(
+        jnp.asarray(t_obs, dtype=float), jnp.asarray(observed, dtype=float), solve_options
+    )
+
+
+class _PositionResiduals(eqx.Module):
+    """u -> the position residuals of `fit_trajectory`."""
+
+    setup: Parametrisation
+    positions: _Positions
+    adjoint: diffrax.AbstractAdjoint | None
+
+    def __call__(self, u):
+        return self.positions(*self.setup.unpack(u), self.adjoint)
+
+
+class _PhysicalResiduals(eqx.Module):
+    """The position residuals as a function of the fitted values in the user's own parameters
+    (flattened: `layout` holds each name's shape), for the covariance's Jacobian."""
+
+    setup: Parametrisation
+    positions: _Positions
+    fitted_model: AbstractModel
+    fitted_y0: Array
+    layout: tuple[tuple[str, tuple[int, ...]], ...] = eqx.field(static=True)
+
+    def __call__(self, vector):
+        sizes = [int(np.prod(shape)) for _, shape in self.layout]
+        parts = jnp.split(vector, np.cumsum(sizes)[:-1])
+        values = {k: p.reshape(shape) for (k, shape), p in zip(self.layout, parts, strict=True)}
+        m = with_parameters(self.fitted_model, {p: values[p] for p in self.setup.paths})
+        start = self.fitted_y0
+        for name in self.setup.state_names:
+            start = start.at[self.setup.model.state_names.index(name)].set(values[name])
+        r = self.positions(m, start, diffrax.ForwardMode())
+        return r, r  # the Jacobian and, as aux, the residuals in one pass
+
+
+@eqx.filter_jit
+def _jacobian_and_residuals(residuals: _PhysicalResiduals, vector):
+    return jax.jacfwd(residuals, has_aux=True)(vector)
+
+
+@eqx.filter_jit
+def _evaluate(residuals, u):
+    return residuals(u)
 
 
 def fit_trajectory(
@@ -315,33 +367,22 @@ def fit_trajectory(
             f"xy_obs must have shape (T, 2) or (T, 3) for T = {t_obs.size} times, got "
             f"{observed.shape}."
         )
+    times = np.asarray(t_obs)
+    if not (np.all(np.isfinite(times)) and times[0] >= 0 and np.all(np.diff(times) >= 0)):
+        raise ValueError("t_obs must be finite, non-decreasing times from t0 = 0.")
     setup = Parametrisation.build(model, y0, params, _state_names(model, fit_y0))
     positions = _position_residuals(t_obs, observed, solve_options)
-
-    def residuals(adjoint):
-        return lambda u: positions(*setup.unpack(u), adjoint)
-
     outcome = _optimise(
-        setup, residuals, method=method, steps=steps, rtol=rtol, atol=atol,
-        learning_rate=learning_rate, progress=progress, gradient=gradient,
+        setup, lambda adjoint: _PositionResiduals(setup, positions, adjoint), method=method,
+        steps=steps, rtol=rtol, atol=atol, learning_rate=learning_rate, progress=progress,
+        gradient=gradient,
     )  # fmt: skip
     values = setup.physical(outcome.u)
+    names, flat = _flatten(values)
     fitted_model, fitted_y0 = setup.unpack(outcome.u)
-
-    def physical_residuals(values):
-        m = with_parameters(fitted_model, {p: values[p] for p in params})
-        start = fitted_y0
-        for name in setup.state_names:
-            start = start.at[model.state_names.index(name)].set(values[name])
-        return positions(m, start, diffrax.ForwardMode())
-
-    names, flat, unflatten = _flatten(values)
-
-    def residuals_twice(vector):  # the Jacobian and, as aux, the residuals in one pass
-        r = physical_residuals(unflatten(vector))
-        return r, r
-
-    jacobian, final = jax.jacfwd(residuals_twice, has_aux=True)(flat)
+    layout = tuple((k, tuple(np.shape(v))) for k, v in values.items())
+    physical = _PhysicalResiduals(setup, positions, fitted_model, fitted_y0, layout)
+    jacobian, final = _jacobian_and_residuals(physical, flat)
     covariance, noise, degenerate = _covariance(np.asarray(jacobian), np.asarray(final), names)
     errors = np.full(len(names), np.nan) if covariance is None else np.sqrt(np.diag(covariance))
     stderr = dict(zip(names, errors, strict=True))
@@ -360,19 +401,23 @@ def fit_trajectory(
     return result
 
 
+class _PrecessionResiduals(eqx.Module):
+    """u -> apsidal angle / 2 pi - 1 at the radii, for `fit_closed_orbits`."""
+
+    setup: Parametrisation
+    radii: Array
+
+    def __call__(self, u):
+        m, _ = self.setup.unpack(u)
+        angle = analysis.small_oscillation_apsidal_angle(m, self.radii)
+        return (angle / (2 * jnp.pi) - 1) / jnp.sqrt(self.radii.size)
+
+
 def _precession_residuals(setup: Parametrisation, rho_range, num_radii: int):
-    """residuals(adjoint) -> (u -> apsidal angle / 2 pi - 1 at the radii) for closed orbits."""
+    """residuals(adjoint) -> (u -> residual vector) for `fit_closed_orbits` (no solve: the
+    adjoint is unused)."""
     radii = jnp.linspace(*rho_range, num_radii)
-
-    def residuals(adjoint):
-        def fn(u):
-            m, _ = setup.unpack(u)
-            angle = analysis.small_oscillation_apsidal_angle(m, radii)
-            return (angle / (2 * jnp.pi) - 1) / jnp.sqrt(num_radii)
-
-        return fn
-
-    return residuals
+    return lambda adjoint: _PrecessionResiduals(setup, radii)
 
 
 def fit_closed_orbits(
@@ -398,4 +443,4 @@ def fit_closed_orbits(
     outcome = levenberg_marquardt(
         residuals(None), setup.initial(), steps=steps, rtol=rtol, atol=atol, progress=progress
     )
-    return _result(setup, outcome, residuals(None)(outcome.u))
+    return _result(setup, outcome, _evaluate(residuals(None), outcome.u))

@@ -177,3 +177,11 @@ def test_zero_precession_design_matches_the_analytic_profile():
     np.testing.assert_allclose(slope, analytic, rtol=1e-4)
     # The series of the analytic profile: c1 = R^4 / 10 = 1/20, c2 = -R^8 / 24 = -1/96.
     np.testing.assert_allclose(result.values["surface.params"], [1 / 20, -1 / 96], rtol=0.05)
+
+
+def test_refuses_observation_times_out_of_order():
+    case = sj.cases.special_case(1)
+    xy = np.zeros((3, 2))
+    for times in ([0.0, 2.0, 1.0], [-1.0, 0.0, 1.0], [0.0, np.nan, 1.0]):
+        with pytest.raises(ValueError, match="t_obs must be finite, non-decreasing"):
+            sj.fit.fit_trajectory(case.model, case.y0, np.asarray(times), xy, progress=False)

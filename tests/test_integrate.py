@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import jax
+import jax.extend.core
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -175,3 +176,27 @@ def test_float32_at_a_float64_tolerance_raises():
     assert out.returncode == 0, out.stderr
     assert "raised: rtol=1e-10 cannot be honoured in float32" in out.stdout
     assert "float32 0" in out.stdout
+
+
+def _primitives(jaxpr) -> set[str]:
+    names = set()
+    for eqn in jaxpr.eqns:
+        names.add(eqn.primitive.name)
+        for sub in jax.extend.core.jaxprs_in_params(eqn.params):
+            names |= _primitives(sub)
+    return names
+
+
+def test_a_solve_holds_no_host_callback_so_the_persistent_cache_keeps_it():
+    # JAX writes no compiled function that holds a host callback to its persistent cache, and
+    # diffrax's checks of saveat.ts are callbacks: a solve traces without them (simulate checks
+    # ts itself), and diffrax's checks are back for everyone else afterwards.
+    import diffrax._integrate
+    import equinox.internal
+
+    case = sj.cases.special_case(6)
+    jaxpr = jax.make_jaxpr(lambda y: sj.simulate(case.model, y, 5.0, num_points=11).ys)(case.y0)
+    assert not [name for name in _primitives(jaxpr.jaxpr) if "callback" in name]
+    assert diffrax._integrate.eqxi is equinox.internal
+    with pytest.raises(ValueError, match="non-decreasing"):
+        sj.simulate(case.model, case.y0, 5.0, ts=jnp.array([0.0, 2.0, 1.0]))

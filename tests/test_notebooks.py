@@ -1,17 +1,22 @@
-"""The research notebooks run top to bottom, and are committed without outputs."""
+"""The research notebooks run top to bottom, are committed without outputs, and show figures.
 
+Each run writes the executed copy that the documentation site renders (docs/execute_notebooks.py);
+`make docs` prints each notebook's time.
+"""
+
+import importlib.util
 import pathlib
-import time
 
 import nbformat
 import pytest
-from nbclient import NotebookClient
 
-# Subprocesses (kernels, interpreters) share one worker, so they never compete for the cores.
-pytestmark = pytest.mark.xdist_group("subprocesses")
-
-
-NOTEBOOKS = sorted((pathlib.Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
+ROOT = pathlib.Path(__file__).parent.parent
+_spec = importlib.util.spec_from_file_location(
+    "execute_notebooks", ROOT / "docs" / "execute_notebooks.py"
+)
+execute_notebooks = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(execute_notebooks)
+NOTEBOOKS = execute_notebooks.NOTEBOOKS
 
 
 def test_there_are_seven_notebooks():
@@ -19,16 +24,11 @@ def test_there_are_seven_notebooks():
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_runs(path):
-    book = nbformat.read(path, as_version=4)
-    code = [cell for cell in book.cells if cell.cell_type == "code"]
+def test_notebook_runs_and_shows_its_figures(path):
+    code = [cell for cell in nbformat.read(path, as_version=4).cells if cell.cell_type == "code"]
     assert all(not cell.outputs and cell.execution_count is None for cell in code)
-    start = time.perf_counter()
-    NotebookClient(book, timeout=600, resources={"metadata": {"path": str(path.parent)}}).execute()
-    seconds = time.perf_counter() - start
-    # The budget is 90 s on a quiet 2-core machine; the suite runs two workers at once. Notebook
-    # 07 fits four trajectories, and each fit compiles its own Levenberg-Marquardt step and
-    # covariance Jacobian (about a minute each here): it takes about 6 minutes until fits share
-    # their compiled functions.
-    budget = 600 if path.name.startswith("07") else 240
-    assert seconds < budget, f"{path.name} took {seconds:.0f} s"
+    execute_notebooks.execute(path)
+    executed = nbformat.read(execute_notebooks.EXECUTED / path.name, as_version=4)
+    outputs = [out for cell in executed.cells if cell.cell_type == "code" for out in cell.outputs]
+    assert not [out for out in outputs if out.output_type == "error"]
+    assert any("image/png" in out.get("data", {}) for out in outputs), "no figure was drawn"

@@ -38,8 +38,9 @@ def test_project_files():
 def test_every_page_of_the_site_exists():
     nav = re.findall(r":\s+([\w/.-]+\.(?:md|ipynb))\s*$", (ROOT / "mkdocs.yml").read_text(), re.M)
     assert len(nav) >= 10
-    for page in nav:
-        assert (ROOT / "docs" / page).exists(), page
+    for page in nav:  # a notebook's page is its executed copy, in build/notebooks
+        assert (ROOT / ("" if page.startswith("notebooks/") else "docs") / page).exists(), page
+    assert os.readlink(ROOT / "docs" / "notebooks") == "../build/notebooks"
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "notebooks").glob("*.ipynb")), ids=lambda p: p.stem)
@@ -56,7 +57,8 @@ def test_the_command_uses_the_persistent_compilation_cache(tmp_path):
     argv = [sys.executable, "-m", "spherejax.cli", "simulate", "--case", "1", "--t1", "1"]
     out = subprocess.run(argv + ["--num-points", "11"], env=env, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
-    assert len(list((tmp_path / "cache").iterdir())) > 0
+    # The solve itself is cached (a compiled function with a host callback would not be).
+    assert [p for p in (tmp_path / "cache").iterdir() if p.name.startswith("jit_solve_batch")]
 
 
 def test_the_default_cache_is_a_user_cache_directory(monkeypatch, tmp_path):

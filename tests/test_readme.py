@@ -6,12 +6,6 @@ import re
 import subprocess
 import sys
 
-import pytest
-
-# Subprocesses (kernels, interpreters) share one worker, so they never compete for the cores.
-pytestmark = pytest.mark.xdist_group("subprocesses")
-
-
 README = pathlib.Path(__file__).parent.parent / "README.md"
 
 
