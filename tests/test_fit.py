@@ -13,13 +13,16 @@ from spherejax._types import STATE_NAMES
 
 TARGET = sj.kepler.KeplerOrbit(10.0, 0.3, 1.0)
 WRONG_WELL = sj.RollingSphere(sj.PowerSurface(-0.8, 0.0, -0.9), k=0.0, g=1.0)
+# Notebook 04's and the README's sampling of the target, so that they share the compiled steps.
+ONE_REVOLUTION = {"revolutions": 1.0, "num_points": 80, "progress": False}
 
 
 def _sysid_data():
     case = sj.cases.special_case(1, friction=True)
-    t_obs = np.linspace(0.0, 30.0, 200)
-    truth = sj.simulate(case.model, case.y0, 30.0, ts=t_obs)
-    noise = 1e-4 * np.random.default_rng(0).standard_normal((200, 2))
+    # The data of notebook 04 and the README, so that their fits share this one's compiled steps.
+    t_obs = np.linspace(0.0, 6.0, 60)
+    truth = sj.simulate(case.model, case.y0, 6.0, ts=t_obs)
+    noise = 1e-4 * np.random.default_rng(0).standard_normal((60, 2))
     xy = np.stack([truth.x, truth.y], axis=-1) + noise
     start = eqx.tree_at(
         lambda m: (m.surface.a, m.drag.coeffs),
@@ -86,7 +89,7 @@ def test_precession_loss_gradients_match_finite_differences():
 
 
 def test_kepler_fit_recovers_the_gravity_well():
-    result = sj.fit.fit_to_orbit(WRONG_WELL, TARGET.periapsis_state(), TARGET, progress=False)
+    result = sj.fit.fit_to_orbit(WRONG_WELL, TARGET.periapsis_state(), TARGET, **ONE_REVOLUTION)
     assert result.converged, result.message
     # k = 0: the Kepler surface of GM = 1 is a = -GM/g = -1, n = -1 (the gravity well).
     np.testing.assert_allclose(result.values["surface.a"], -1.0, atol=1e-3)
@@ -134,7 +137,7 @@ def test_impossible_target_reports_non_convergence_without_nan():
     # On a = -2 the sphere feels GM = 2 / (1 + k) >= 1.2 for 0 <= k <= 2/3: GM = 1 is out of reach.
     steep = sj.RollingSphere(sj.PowerSurface(-2.0, 0.0, -1.0), k=0.3, g=1.0)
     result = sj.fit.fit_to_orbit(
-        steep, TARGET.periapsis_state(), TARGET, params=("k",), steps=30, progress=False
+        steep, TARGET.periapsis_state(), TARGET, params=("k",), steps=30, **ONE_REVOLUTION
     )
     assert not result.converged
     assert "not reached" in result.message or "no convergence" in result.message
@@ -143,7 +146,7 @@ def test_impossible_target_reports_non_convergence_without_nan():
 
 def test_step_limit_is_reported():
     steep = sj.RollingSphere(sj.PowerSurface(-0.05, 0.0, -1.0), k=0.0, g=1.0)
-    result = sj.fit.fit_to_orbit(steep, TARGET.periapsis_state(), TARGET, steps=2, progress=False)
+    result = sj.fit.fit_to_orbit(steep, TARGET.periapsis_state(), TARGET, steps=2, **ONE_REVOLUTION)
     assert not result.converged and result.message == "no convergence within 2 steps"
     assert np.isfinite(result.loss) and np.all(np.isfinite(result.y0))
 
