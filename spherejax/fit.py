@@ -368,8 +368,9 @@ def fit_trajectory(
             f"{observed.shape}."
         )
     times = np.asarray(t_obs)
-    if not (np.all(np.isfinite(times)) and times[0] >= 0 and np.all(np.diff(times) >= 0)):
-        raise ValueError("t_obs must be finite, non-decreasing times from t0 = 0.")
+    ordered = times.size > 0 and np.all(np.isfinite(times)) and np.all(np.diff(times) >= 0)
+    if not (ordered and times[0] >= 0):
+        raise ValueError("t_obs must be finite, non-decreasing times from t0 = 0 (at least one).")
     setup = Parametrisation.build(model, y0, params, _state_names(model, fit_y0))
     positions = _position_residuals(t_obs, observed, solve_options)
     outcome = _optimise(

@@ -184,7 +184,7 @@ def test_zero_precession_design_matches_the_analytic_profile():
 
 def test_refuses_observation_times_out_of_order():
     case = sj.cases.special_case(1)
-    xy = np.zeros((3, 2))
-    for times in ([0.0, 2.0, 1.0], [-1.0, 0.0, 1.0], [0.0, np.nan, 1.0]):
+    for times in ([0.0, 2.0, 1.0], [-1.0, 0.0, 1.0], [0.0, np.nan, 1.0], []):
+        xy = np.zeros((len(times), 2))
         with pytest.raises(ValueError, match="t_obs must be finite, non-decreasing"):
             sj.fit.fit_trajectory(case.model, case.y0, np.asarray(times), xy, progress=False)
