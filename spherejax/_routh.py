@@ -100,16 +100,21 @@ class Reduction(eqx.Module):
         return cls(inward, outward, rho0, edge)
 
     def matrix(self, rho: Scalar) -> Array:
-        """Phi(rho) on (L, s), L = rho^2 phidot; nan where its solve did not reach rho."""
+        """Phi(rho) on (L, s), L = rho^2 phidot; nan where its solve did not reach rho.
+
+        Beyond the outward solve's end at 2 OUTER_REACH rho0 (rho = inf included), Phi keeps
+        its value there where that solve ran its course (the surface has flattened: Phi's
+        generator falls off like f'/rho and rho f''), for the limits at infinity.
+        """
         sigma = jnp.log(jnp.maximum(rho - self.edge, 1e-300))
         inside = rho < self.rho0
         values = []
         for solution, direction in ((self.inward, -1.0), (self.outward, 1.0)):
             tau = direction * sigma
-            done = (solution.result == diffrax.RESULTS.successful) | (
-                solution.result == diffrax.RESULTS.event_occurred
-            )
-            ok = done & (tau >= solution.t0) & (tau <= solution.ts[-1])
+            ran = solution.result == diffrax.RESULTS.successful
+            done = ran | (solution.result == diffrax.RESULTS.event_occurred)
+            held = ran & (direction > 0)
+            ok = done & (tau >= solution.t0) & ((tau <= solution.ts[-1]) | held)
             clipped = jnp.clip(tau, solution.t0, solution.ts[-1])
             values.append(jnp.where(ok, solution.evaluate(clipped), jnp.nan))
         scaled = jnp.where(inside, values[0], values[1])
@@ -130,33 +135,3 @@ def circular_spin_correction(model, rho: Array) -> Array:
     curvature = jnp.vectorize(model.surface.curvature)(rho)
     kappa = model.k / (1 + model.k)
     return kappa * slope * (slope - rho * curvature / (1 + slope**2))
-
-
-def marble_orbit(model, y0: Array):
-    """(D, phidot) of the marble's frictionless orbit through y0: D(rho) = E - V_eff(rho) with
-    V_eff = m (1 + k) L^2 / (2 rho^2) + m k s^2 / 2 + m g f(rho), and phidot = L(rho) / rho^2."""
-    reduction = Reduction.build(model, y0[0])
-    energy = model.energy(y0)
-
-    def state(rho):
-        return reduction.momentum_and_spin(rho, y0[0] ** 2 * y0[3], y0[4])
-
-    def excess(rho):
-        momentum, spin = state(rho)
-        orbital = (1 + model.k) * momentum**2 / (2 * rho**2) + model.k * spin**2 / 2
-        return energy - model.m * (orbital + model.g * model.surface.height(rho))
-
-    return excess, lambda rho: state(rho)[0] / rho**2
-
-
-def compiled_for_the_marble(fn):
-    """fn, compiled as a whole for the marble (whose reduction is a diffrax solve read at
-    thousands of radii: minutes op by op). The rubber ball's analysis stays op by op: compiling
-    its E - V_eff changes the rounding of the near-circular orbits it resolves at 1e-3."""
-    compiled = eqx.filter_jit(fn)
-
-    @functools.wraps(fn)
-    def wrapper(model, *args):
-        return (compiled if model.rolling == "marble" else fn)(model, *args)
-
-    return wrapper

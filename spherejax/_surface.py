@@ -125,6 +125,15 @@ class AbstractSurface(eqx.Module):
         edge (a solve that leaves the domain regardless is stopped by the vector field's NaN).
         """
 
+    def height_at_infinity(self, scale: Scalar = 1.0) -> tuple[Scalar, Scalar]:
+        """(lim f(rho) as rho -> inf, its uncertainty): +-inf where f grows without bound.
+
+        This default extrapolates from radii 1e6 to 1e12 `scale` (`extrapolated_limit`); the
+        power surfaces know the limit exactly (uncertainty 0), and a `FunctionSurface` can be
+        told it.
+        """
+        return extrapolated_limit(self.height, scale)
+
     def slope(self, rho: Scalar) -> Scalar:
         """f'(rho), by autodiff."""
         return jax.grad(self.height)(rho)
@@ -132,6 +141,39 @@ class AbstractSurface(eqx.Module):
     def curvature(self, rho: Scalar) -> Scalar:
         """f''(rho), by autodiff."""
         return jax.grad(self.slope)(rho)
+
+
+def extrapolated_limit(height: Callable[[Scalar], Scalar], scale: Scalar) -> tuple[Scalar, Scalar]:
+    """(lim height(rho) as rho -> inf, an error estimate), by Aitken's delta-squared on the
+    radii 1e6, 1e7, ..., 1e12 scale.
+
+    On a geometric sequence of radii, f = f_inf + c rho^p (p < 0) gives heights whose
+    differences shrink by a constant ratio r, and Aitken's step sums that tail exactly; the error
+    estimate is the change between the last two Aitken values. Where r itself still drifts (by
+    over 1e-4: slower than any power, like 1/log rho), the tail is not geometric and the error
+    is the last Aitken step magnified by 1/(1 - r). Heights that settled to rounding give the last
+    one; heights that change over the last decade at least as much as over the one before (log
+    rho too) give +-inf, error 0; a nan height gives (nan, inf).
+    """
+    values = jax.vmap(height)(scale * 10.0 ** jnp.arange(6.0, 13.0))
+    first, second = jnp.diff(values), jnp.diff(values, n=2)
+    noise = 8 * jnp.finfo(values.dtype).eps * jnp.max(jnp.abs(values))
+    settled = jnp.abs(first[-1]) <= noise  # converged to rounding: no tail left to sum
+    flat = second == 0
+    aitken = values[2:] - first[1:] ** 2 / jnp.where(flat, 1.0, second)
+    aitken = jnp.where(flat, values[2:], aitken)
+    limit = jnp.where(settled, values[-1], aitken[-1])
+    ratios = first[1:] / jnp.where(first[:-1] == 0, 1.0, first[:-1])
+    drift = jnp.abs(ratios[-1] - ratios[-2]) > 1e-4 * jnp.abs(ratios[-1])
+    slow = jnp.abs(limit - values[-1]) / jnp.maximum(1 - jnp.abs(ratios[-1]), 1e-300)
+    error = jnp.maximum(jnp.abs(aitken[-1] - aitken[-2]), 1e-16 * jnp.abs(limit))
+    error = jnp.where(drift & ~flat[-1], jnp.maximum(error, slow), error)
+    error = jnp.where(settled, noise, error)
+    growing = ~settled & (jnp.abs(first[-1]) >= 0.999 * jnp.abs(first[-2]))
+    infinite = jnp.sign(first[-1]) * jnp.inf
+    limit, error = jnp.where(growing, infinite, limit), jnp.where(growing, 0.0, error)
+    finite = jnp.all(jnp.isfinite(values))
+    return jnp.where(finite, limit, jnp.nan), jnp.where(finite, error, jnp.inf)
 
 
 class PowerSurface(AbstractSurface):
@@ -162,6 +204,13 @@ class PowerSurface(AbstractSurface):
         """h where the surface ends or is singular there (fractional or negative n), else 0."""
         ends = (self.n != jnp.round(self.n)) | (self.n < 0)
         return jnp.where(ends & (self.h > 0), self.h, 0.0)
+
+    def height_at_infinity(self, scale: Scalar = 1.0) -> tuple[Scalar, Scalar]:
+        """(0 for n < 0, a for n = 0, sign(a) inf for n > 0), exact."""
+        limit = jnp.where(
+            self.n < 0, 0.0, jnp.where(self.n == 0, self.a, jnp.sign(self.a) * jnp.inf)
+        )
+        return limit, jnp.zeros_like(limit)
 
     def domain_margin(self, rho: Scalar) -> Scalar:
         """rho - h for fractional n (defined for rho > h only), else 1 (no edge)."""
@@ -203,6 +252,16 @@ class PowerSumSurface(AbstractSurface):
         ends = jnp.any((self.n != jnp.round(self.n)) | (self.n < 0))
         return jnp.where(ends & (self.h > 0), self.h, 0.0)
 
+    def height_at_infinity(self, scale: Scalar = 1.0) -> tuple[Scalar, Scalar]:
+        """Exact: sign(a) inf of the highest positive power with a != 0, else the sum of the
+        constant terms (n = 0); decaying terms (n < 0) vanish."""
+        growing = (self.n > 0) & (self.a != 0)
+        top = jnp.max(jnp.where(growing, self.n, -jnp.inf))
+        lead = jnp.sum(jnp.where(growing & (self.n == top), self.a, 0.0))
+        constant = jnp.sum(jnp.where(self.n == 0, self.a, 0.0))
+        limit = jnp.where(jnp.any(growing), jnp.sign(lead) * jnp.inf, constant)
+        return limit, jnp.zeros_like(limit)
+
     def domain_margin(self, rho: Scalar) -> Scalar:
         """rho - h if any exponent is fractional, else 1 (no edge)."""
         return jnp.where(jnp.all(self.n == jnp.round(self.n)), 1.0, rho - self.h)
@@ -213,17 +272,31 @@ class FunctionSurface(AbstractSurface):
 
     **Arguments:** `fn`, a pure function of a scalar radius and a pytree of parameters; `params`,
     that pytree (its array leaves are what inverse design can fit); `domain`, an optional function
-    `domain(rho, params) -> bool`; by default the surface is defined wherever f and f' are finite.
+    `domain(rho, params) -> bool`; by default the surface is defined wherever f and f' are finite;
+    `at_infinity`, the limit of f as rho -> inf where you know it (+-inf if f grows without
+    bound), for the escape separatrix; by default it is extrapolated with an error estimate.
     """
 
     fn: Callable[[Scalar, Any], Scalar] = eqx.field(static=True)
     params: Any
     domain: Callable[[Scalar, Any], Any] | None = eqx.field(static=True)
+    at_infinity: Float[Array, ""] | None
 
-    def __init__(self, fn: Callable, params: Any = (), domain: Callable | None = None):
+    def __init__(
+        self,
+        fn: Callable,
+        params: Any = (),
+        domain: Callable | None = None,
+        at_infinity: ArrayLike | None = None,
+    ):
         if not callable(fn):
             raise ValueError("FunctionSurface needs a callable fn(rho, params) -> z.")
         self.fn = fn
+        self.at_infinity = (
+            None
+            if at_infinity is None
+            else _as_float_array(at_infinity, "at_infinity", "FunctionSurface")
+        )
         self.params = jax.tree.map(
             lambda v: _as_float_array(v, "params", "FunctionSurface"), params
         )
@@ -252,6 +325,12 @@ class FunctionSurface(AbstractSurface):
     def inner_edge(self) -> Scalar:
         """0: a user profile is taken to reach the axis (its domain may say otherwise)."""
         return jnp.asarray(0.0)
+
+    def height_at_infinity(self, scale: Scalar = 1.0) -> tuple[Scalar, Scalar]:
+        """(at_infinity, 0) where it was given, else extrapolated (`extrapolated_limit`)."""
+        if self.at_infinity is None:
+            return extrapolated_limit(self.height, scale)
+        return self.at_infinity, jnp.zeros_like(self.at_infinity)
 
     def domain_margin(self, rho: Scalar) -> Scalar:
         """1: no known edge; leaving `domain` is stopped by the vector field's NaN."""

@@ -18,6 +18,7 @@ MOTIONS = {
     analysis.Motion.BOUND: "bound",
     analysis.Motion.ESCAPES: "escapes",
     analysis.Motion.FALLS: "falls in",
+    analysis.Motion.LIFTS_OFF: "lifts off",
 }
 
 
@@ -28,8 +29,8 @@ def conservative(model) -> bool:
 
 def sweep_outcomes(model, result) -> np.ndarray:
     """One label per row of a `SweepResult` of `model`: the physical stop where the solve
-    stopped early, else the orbit's class ("bound", "escapes", "falls in" after t1) for a
-    frictionless `RollingSphere` and "reaches t1" otherwise.
+    stopped early, else the orbit's class after t1 ("bound", "escapes", "falls in" or "lifts
+    off") for a frictionless `RollingSphere` and "reaches t1" otherwise.
 
     **Returns:** an array of strings, one per row.
     """

@@ -72,6 +72,79 @@ def test_near_circular_apsidal_angle_matches_the_small_oscillation_formula(surfa
         np.testing.assert_allclose(expected, 2 * np.pi * np.sqrt(2 / 3), rtol=1e-14)
 
 
+SIX = sj.cases.special_case(6).model.surface
+
+
+@pytest.mark.parametrize(
+    "surface, rho, rolling",
+    [
+        (SIX, 0.5, "rubber"),
+        (sj.PowerSurface(1.0, 2.0, 2.0), 2.6, "rubber"),
+        (SIX, 0.5, "marble"),
+    ],
+    ids=["surface 6", "valley", "marble on surface 6"],
+)
+def test_near_circular_quadratures_are_continuous_down_to_the_circular_orbit(surface, rho, rolling):
+    """E - V_eff is never formed as a difference: the apsidal angle and the radial period hold
+    full precision from amplitude 1e-2 down to 0, where they meet the small-oscillation limit."""
+    model = sj.RollingSphere(surface, k=0.5, g=1.0, rolling=rolling)
+    phidot = float(analysis.circular_phidot(model, rho))
+    limit = float(analysis.small_oscillation_apsidal_angle(model, rho))
+    deviations = {}
+    for amplitude in (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 0.0):
+        y0 = np.zeros(len(model.state_names))
+        y0[[0, 1, 3]] = rho, amplitude * rho * phidot, phidot
+        angle, period = analysis.apsidal_angle(model, y0), analysis.radial_period(model, y0)
+        deviations[amplitude] = (float(angle) / limit - 1, float(period) * phidot / limit - 1)
+    # the deviation is quadratic in the amplitude, with no noise floor above 1e-15
+    ratios = np.array([np.array(deviations[a]) / a**2 for a in (1e-3, 1e-4, 1e-5)])
+    np.testing.assert_allclose(ratios, np.broadcast_to(ratios[0], ratios.shape), rtol=2e-3)
+    assert np.all(np.abs(deviations[1e-6]) < 1e-12) and np.all(np.abs(deviations[0.0]) < 1e-13)
+    if rolling == "rubber":  # integration at 1e-2 (apocentre events)
+        y0 = jnp.array([rho, 1e-2 * rho * phidot, 0.0, phidot])
+        measured = analysis.measure_orbit(model, y0, **TIGHT)
+        np.testing.assert_allclose(
+            measured["apsidal_angle"], analysis.apsidal_angle(model, y0), rtol=1e-9
+        )
+
+
+LIFTING_OFF = {
+    "case 5": (sj.cases.special_case(5).model, sj.cases.special_case(5).y0),
+    "case 5, inwards first (lifts off after the pericentre)": (
+        sj.cases.special_case(5).model,
+        sj.cases.special_case(5).y0.at[1].set(-0.5),
+    ),
+    "marble on surface 6, slow (down the convex wall)": (
+        sj.RollingSphere(SIX, k=0.5, g=1.0, rolling="marble"),
+        jnp.array([0.5, 0.0, 0.0, 0.05, 0.0]),
+    ),
+}
+
+
+@pytest.mark.parametrize("name", LIFTING_OFF)
+def test_liftoff_predicted_by_quadrature_matches_integration(name):
+    model, y0 = LIFTING_OFF[name]
+    rho, t = analysis.liftoff(model, y0)
+    assert analysis.classify(model, y0) == Motion.LIFTS_OFF
+    traj = sj.simulate(model, y0, 2 * float(t), num_points=2, rtol=1e-13, atol=1e-15)
+    assert traj.status == Status.LIFTOFF
+    np.testing.assert_allclose(traj.t_end, t, rtol=1e-8)
+    np.testing.assert_allclose(traj.y_end[0], rho, rtol=1e-8)
+    np.testing.assert_allclose(model.normal_force(traj.y_end), 0.0, atol=1e-9)
+
+
+def test_no_liftoff_where_the_normal_force_stays_positive():
+    for case in (1, 4):
+        preset = sj.cases.special_case(case)
+        rho, t = analysis.liftoff(preset.model, preset.y0)
+        assert np.isnan(rho) and t == np.inf
+    # already lifting off at the start: t = 0
+    five = sj.cases.special_case(5)
+    fast = five.y0.at[1].set(5.0)
+    assert float(five.model.normal_force(fast)) < 0
+    assert tuple(float(x) for x in analysis.liftoff(five.model, fast)) == (1.0, 0.0)
+
+
 def test_circular_phidot_balances_gravity():
     model = sj.cases.special_case(3).model
     phidot = analysis.circular_phidot(model, 2.5)
@@ -99,16 +172,79 @@ def test_surface_6_separatrix_separates_falling_from_bound_in_integration():
         assert analysis.classify(model, sj.cases.special_case(case).y0) == Motion.FALLS
 
 
+def _escape_at_infinity(model, rho0):
+    """phidot0 with E = V_eff(inf) = m g f(inf) from (rho0, 0): the closed form of the escape
+    separatrix where the barrier is the limit at infinity (the rubber ball)."""
+    far, _ = model.surface.height_at_infinity()
+    depth = float(far) - float(model.surface.height(rho0))
+    return np.sqrt(2 * float(model.g) * depth / ((1 + float(model.k)) * rho0**2))
+
+
+def test_escape_separatrix_is_the_limit_at_infinity_on_slowly_decaying_wells():
+    # Surface 6 (n = -1/3) and n = -0.1: the old grid to 1e12 rho0 stopped 4e-5 rad/s short.
+    for n in (-1 / 3, -0.1):
+        model = sj.RollingSphere(sj.PowerSurface(-0.1, 0.08, n), k=0.5, g=1.0)
+        fall, escape, error = analysis.separatrices(model, 0.5, 0.0)
+        np.testing.assert_allclose(escape, _escape_at_infinity(model, 0.5), rtol=1e-10)
+        assert float(error) == 0.0
+    # The same profile as a FunctionSurface: extrapolated, within its stated uncertainty.
+    profile = sj.FunctionSurface(lambda r, p: -0.1 * (r - 0.08) ** p, -1 / 3)
+    extrapolated = analysis.separatrices(sj.RollingSphere(profile, k=0.5, g=1.0), 0.5, 0.0)
+    exact = _escape_at_infinity(sj.cases.special_case(6).model, 0.5)
+    assert abs(float(extrapolated.phidot_escape) - exact) <= max(
+        float(extrapolated.escape_uncertainty), 1e-12
+    )
+    assert float(extrapolated.escape_uncertainty) < 1e-10
+    declared = sj.FunctionSurface(lambda r, p: -0.1 * (r - 0.08) ** p, -1 / 3, at_infinity=0.0)
+    declared_model = sj.RollingSphere(declared, k=0.5, g=1.0)
+    np.testing.assert_allclose(analysis.critical_phidot(declared_model, 0.5)[1], exact, rtol=1e-10)
+
+
+def test_an_estimated_limit_at_infinity_is_reported():
+    # 1/log rho converges slower than any power: extrapolated, with an honest uncertainty
+    fn = lambda r, p: -p / jnp.log(r + 2.0)  # noqa: E731
+    model = sj.RollingSphere(sj.FunctionSurface(fn, 1.0), k=0.4)
+    with pytest.warns(UserWarning, match="extrapolated height at infinity"):
+        _, escape = analysis.critical_phidot(model, 1.0)
+    uncertainty = analysis.separatrices(model, 1.0).escape_uncertainty
+    exact = sj.RollingSphere(sj.FunctionSurface(fn, 1.0, at_infinity=0.0), k=0.4)
+    truth = _escape_at_infinity(exact, 1.0)
+    assert abs(float(escape) - truth) <= float(uncertainty) < 0.2 * truth
+    # a bowl that flattens to rounding by 1e12: the settled height, not an infinity
+    saturating = sj.FunctionSurface(lambda r, p: p * r**2 / (1 + 0.75 * r**2), 0.5)
+    np.testing.assert_allclose(saturating.height_at_infinity()[0], 0.5 / 0.75, rtol=1e-14)
+    growing = sj.FunctionSurface(lambda r, p: p * jnp.log(r), 1.0)
+    assert float(growing.height_at_infinity()[0]) == np.inf
+    assert float(sj.PowerSumSurface([1.0, -2.0], [0.0, 2.0]).height_at_infinity()[0]) == -np.inf
+    assert float(sj.PowerSumSurface([1.0, -2.0], [0.0, -2.0]).height_at_infinity()[0]) == 1.0
+
+
 def test_escape_separatrix_against_integration():
     model = sj.cases.special_case(6).model
     _, escape = analysis.critical_phidot(model, 0.5, 0.0)
-    slower = jnp.array([0.5, 0.0, 0.0, float(escape) * (1 - 1e-3)])
-    faster = jnp.array([0.5, 0.0, 0.0, float(escape) * (1 + 1e-3)])
-    assert analysis.classify(model, slower) == Motion.BOUND
-    assert analysis.classify(model, faster) == Motion.ESCAPES
-    _, rho_max = analysis.turning_points(model, slower)
-    traj = sj.simulate(model, slower, 2000.0, num_points=4001)
-    assert float(jnp.nanmax(traj.rho)) <= float(rho_max) * (1 + 1e-9)
+    for offset in (1e-9, 1e-2):  # 1e-9 below, rho_max ~ 1e25 lies beyond the grid (1e12 rho0)
+        slower = jnp.array([0.5, 0.0, 0.0, float(escape) * (1 - offset)])
+        faster = jnp.array([0.5, 0.0, 0.0, float(escape) * (1 + offset)])
+        assert analysis.classify(model, slower) == Motion.BOUND
+        assert analysis.classify(model, faster) == Motion.ESCAPES
+        _, rho_max = analysis.turning_points(model, slower)
+        assert 1e4 < float(rho_max) < np.inf and (offset > 1e-3 or float(rho_max) > 1e20)
+    # 1e-2 below: E = V_eff(rho_max) at rho_max = (0.1 / |E|)^3 ~ 1e4
+    lz = model.angular_momentum(slower)
+    np.testing.assert_allclose(
+        analysis.effective_potential(model, rho_max, lz), model.energy(slower), rtol=1e-10
+    )
+    # Integration: 1e-2 below, the orbit is at rho_max (rhodot = 0) half a radial period later
+    # (the quadrature's, 5.3e6 s) and never beyond it; 1e-2 above, it is still on its way out.
+    period = float(analysis.radial_period(model, slower))
+    times = jnp.array([0.25, 0.5, 0.75]) * period
+    bound = sj.simulate(model, slower, period, ts=times, **TIGHT)
+    np.testing.assert_allclose(bound.rho[1], rho_max, rtol=1e-7)
+    assert abs(float(bound.rhodot[1])) < 1e-4 * float(jnp.max(jnp.abs(bound.rhodot)))
+    assert float(jnp.max(bound.rho)) <= float(rho_max) * (1 + 1e-9)
+    free = sj.simulate(model, faster, period, ts=times, **TIGHT)
+    assert free.status == Status.SUCCESS
+    assert float(free.rho[2]) > 2 * float(rho_max) and bool(jnp.all(free.rhodot > 0))
 
 
 def test_separatrices_do_not_exist_where_they_cannot():

@@ -29,6 +29,7 @@ def test_readme_python_blocks_run_in_order(tmp_path):
     # What the comments promise is what is printed.
     promises = ("SUCCESS at t = 100", "2 solves: 2 SUCCESS.", "SINGULAR at t = 13.4997")
     promises += ("SUCCESS at t = 20", "reached the edge of the surface's domain")
+    promises += ("0.8439003", "0.3507654")  # the escape separatrix at infinity; case 5's lift-off
     for promise in promises:
         assert promise in out, out
     assert "Motion.FALLS" in out and "'falls in'" in out and "rho0" in out, out
