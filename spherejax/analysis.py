@@ -283,12 +283,15 @@ def separatrices(model: RollingSphere, rho0: ArrayLike, rhodot0: ArrayLike = 0.0
     )
     far, far_error = threshold.at_infinity()
     barrier = threshold(outer)
-    at_infinity = ~(barrier > far)  # nan barriers (a marble's reduction ended) defer to far
+    # a nan barrier (a marble's reduction ended) defers to the limit; an unknown limit (nan
+    # heights far out) leaves the grid's barrier, with an unknown uncertainty
+    at_infinity = jnp.isnan(barrier) | (far >= barrier)
     w = jnp.where(at_infinity, far, barrier)
     escape = jnp.where(jnp.isinf(w) & (w > 0), jnp.nan, jnp.sqrt(jnp.maximum(w, 0.0)))
     error = jnp.where(
         at_infinity & (w > 0), far_error / (2 * jnp.where(escape > 0, escape, 1.0)), 0.0
     )
+    error = jnp.where(jnp.isnan(far), jnp.inf, error)
     return Separatrices(fall, escape, jnp.where(jnp.isnan(escape), jnp.nan, error))
 
 
