@@ -71,7 +71,8 @@ class Orbit:
         Within a quarter of the way to the inner edge from rho0 (or of rho0 outwards) it is
         formed without cancellation, as the start's radial kinetic energy minus
         (rho - rho0) U[rho0, rho], the divided difference a Gauss-Legendre mean of U'; beyond,
-        as E/m - U(rho). The two agree to rounding where they meet (tests/test_analysis.py).
+        as E/m - U(rho). The two agree to rounding where they meet
+        (tests/test_analysis.py::test_both_forms_of_the_excess_agree_where_they_meet).
         """
         rho0, rhodot0 = self.y0[0], self.y0[1]
         window = (rho0 - self.model.surface.inner_edge()) / 4
@@ -89,7 +90,8 @@ class Orbit:
         """(E/m - U(inf), its uncertainty), from the surface's height at infinity."""
         far, error = self.model.surface.height_at_infinity(self.y0[0])
         _, spin = self.momentum_and_spin(jnp.inf)
-        return self.energy - self._potential(1.0, 0.0, spin, far), self.model.g * error
+        far_potential = self._potential(1.0, 0.0, spin, far)  # no centrifugal term at infinity
+        return self.energy - far_potential, self.model.g * error
 
     def inertia(self, rho: Scalar) -> Scalar:
         """(1 + k)(1 + f'^2), the radial inertia per unit mass."""

@@ -132,7 +132,8 @@ class Thresholds:
         return value, 2 * self.model.g * error / ((1 + k) * self.rho0**2 * jnp.abs(barrier))
 
     def barriers(self):
-        """((inward grid, min of W inside rho0), (outward grid, max of W outside, W there))."""
+        """((inward grid, where W is least inside rho0), (outward grid, where W is greatest
+        outside)): the tops of the inner and the outer barrier."""
         inward = inward_grid(self.rho0, self.model.surface.inner_edge())
         outward = outward_grid(self.rho0)
         inner_values = jax.vmap(self)(inward)

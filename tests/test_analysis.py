@@ -108,6 +108,25 @@ def test_near_circular_quadratures_are_continuous_down_to_the_circular_orbit(sur
         )
 
 
+def test_both_forms_of_the_excess_agree_where_they_meet():
+    """E/m - U is formed without cancellation within a quarter of the way from rho0 to the edge
+    (from U'), and as a difference beyond: at the window's edge the two agree to rounding."""
+    from spherejax._orbit import Orbit
+
+    for case in (sj.cases.special_case(3), sj.cases.special_case(6), sj.cases.elliptic_orbit(5)):
+        model, y0 = case.model, case.y0
+        orbit = Orbit(model, y0)
+        rho0 = float(y0[0])
+        window = (rho0 - float(model.surface.inner_edge())) / 4
+        scale = abs(float(model.kinetic_energy(y0))) + abs(float(model.potential_energy(y0)))
+        for side in (-1.0, 1.0):
+            inside = rho0 + side * window * (1 - 1e-12)  # just inside the window
+            near = float(orbit.excess(inside))
+            lz = model.angular_momentum(y0)
+            difference = float(model.energy(y0) - analysis.effective_potential(model, inside, lz))
+            assert abs(near - difference) <= 1e-13 * scale, (case.name, side, near, difference)
+
+
 LIFTING_OFF = {
     "case 5": (sj.cases.special_case(5).model, sj.cases.special_case(5).y0),
     "case 5, inwards first (lifts off after the pericentre)": (
