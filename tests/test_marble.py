@@ -178,7 +178,7 @@ def test_case_6_a_marble_stays_in_orbit_where_the_rubber_ball_falls_in():
     np.testing.assert_allclose(turns, (0.9, 3 + 3 * np.sqrt(2)), rtol=1e-10)
     # The separatrices for a start without spin at rho0 = 0.5: escape checked by integration.
     fall, escape = analysis.critical_phidot(marble, 0.5)
-    assert 0.05 < fall < 0.07 and 0.8 < escape < 0.9  # rubber: 0.2260027, 0.8438605
+    assert 0.05 < fall < 0.07 and 0.8 < escape < 0.9  # rubber: 0.2260027, 0.8439003
     for factor, motion in ((0.97, analysis.Motion.BOUND), (1.03, analysis.Motion.ESCAPES)):
         assert analysis.classify(marble, np.array([0.5, 0, 0, factor * escape, 0])) == motion
     bound = np.array([0.5, 0.0, 0.0, 0.9 * escape, 0.0])
