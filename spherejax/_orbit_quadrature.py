@@ -83,7 +83,7 @@ def bound_integral(orbit: Orbit, a, c, u1, u2, angular: bool = False) -> Scalar:
         lam = (1 - jnp.cos(u)) / 2
         rho = a + (c - a) * lam
         rate = jnp.sqrt(jax.vmap(orbit.inertia)(rho) / (2 * divided_difference(orbit, a, c, lam)))
-        weight = jax.vmap(orbit.state)(rho)[:, 3] if angular else 1.0
+        weight = jax.vmap(orbit.momentum_and_spin)(rho)[0] / rho**2 if angular else 1.0
         return weight * rate
 
     return _gauss(integrand, u1, u2)
