@@ -30,6 +30,7 @@ from ._model import RollingSphere as RollingSphere
 from ._params import get_parameter as get_parameter
 from ._params import parameter_paths as parameter_paths
 from ._params import with_parameters as with_parameters
+from ._rotating import Rotating as Rotating
 from ._solve import SolveOptions as SolveOptions
 from ._status import Status as Status
 from ._surface import AbstractSurface as AbstractSurface
@@ -58,6 +59,7 @@ __all__ = [
     "PowerSumSurface",
     "PowerSurface",
     "Revolution",
+    "Rotating",
     "RollingBall",
     "RollingSphere",
     "SimulationError",

@@ -10,7 +10,9 @@ equations of motion come from its Lagrangian by autodiff (`_rolling`). "marble" 
 (classical, free spin about n) adds the spin s = r (omega . n) as a fifth state; its coupling to
 the motion does not contain r, so it stays O(1) as r -> 0 (Routh's problem, docs/models.md). A
 ball whose radius reaches a principal radius of curvature of a concave part would touch at two
-points: the solve stops there with BALL_DOES_NOT_FIT.
+points: the solve stops there with BALL_DOES_NOT_FIT. On a `Rotating` surface the state ends with
+the surface's angle, a driven coordinate of the embedding c(x, y, angle), and the rolling
+constraint is taken relative to the surface (`_rotating`, docs/models.md "Moving surfaces").
 """
 
 import equinox as eqx
@@ -23,6 +25,7 @@ from ._checks import check_parameter, safe_sqrt
 from ._drag import AbstractDrag
 from ._events import BALL_VALIDITY_STOPS, contact_stops
 from ._height_field import AbstractHeightField
+from ._rotating import Rotating, SurfaceMotion
 from ._types import Array, ArrayLike, Bool, Float, Scalar
 
 BALL_OBSERVABLES = {
@@ -39,6 +42,13 @@ BALL_OBSERVABLES = {
     "normal_force": ("N", "physical normal force m (a.n + g n_z); < 0 would leave the surface"),
     "friction_force": ("N", "static friction that rolling requires, k m |a_t|"),
 }
+JACOBI_OBSERVABLE = {
+    "jacobi_integral": (
+        "J",
+        "the co-rotating frame's energy m (1 + k) |w|^2 / 2 + m k s_rel^2 / 2 + m g z "
+        "- m omega^2 (x^2 + y^2) / 2, conserved without dissipation",
+    )
+}
 """Every sampled quantity of a rubber RollingBall's Trajectory: name -> (units, description);
 the marble adds its spin."""
 
@@ -48,7 +58,7 @@ class RollingBall(AbstractModel):
 
     **Arguments:**
     - `surface`: an `AbstractHeightField`: `HeightField`, `Paraboloid`, `Revolution`,
-      `GridSurface`.
+      `GridSurface`; or a `Rotating` one, whose angle ends the state.
     - `k`, `g`, `m`, `drag`, `mu_static`, `rolling_resistance`, `resistance_speed`: as for
       `RollingSphere`.
     - `radius`: r >= 0 (0: point contact, the paper's idealisation).
@@ -57,7 +67,7 @@ class RollingBall(AbstractModel):
       = r (omega . n) a speed that stays finite as r -> 0).
     """
 
-    surface: AbstractHeightField
+    surface: AbstractHeightField | Rotating
     k: Float[Array, "*batch"]
     g: Float[Array, "*batch"]
     m: Float[Array, "*batch"]
@@ -70,7 +80,7 @@ class RollingBall(AbstractModel):
 
     def __init__(
         self,
-        surface: AbstractHeightField,
+        surface: AbstractHeightField | Rotating,
         k: ArrayLike = 0.4,
         g: ArrayLike = 1.0,
         m: ArrayLike = 1.0,
@@ -89,34 +99,57 @@ class RollingBall(AbstractModel):
             setattr(self, name, _rolling.as_parameter(value))
 
     def __check_init__(self):
-        if not isinstance(self.surface, AbstractHeightField):
+        if not isinstance(self.surface, AbstractHeightField | Rotating):
             raise ValueError(
                 "RollingBall needs a surface z = f(x, y) such as sj.Paraboloid(a, b), "
-                f"sj.HeightField(fn) or sj.Revolution(profile), got {type(self.surface).__name__}."
+                "sj.HeightField(fn), sj.Revolution(profile) or sj.Rotating(surface, omega), got "
+                f"{type(self.surface).__name__}."
             )
         _rolling.check_rolling("RollingBall", self.rolling)
         check_parameter("RollingBall", "radius", self.radius, ">= 0", lambda v: v >= 0)
         _rolling.check_rolling_parameters(self, "RollingBall")
 
     @property
+    def moving(self) -> bool:
+        """Whether the surface moves (a `Rotating` one)."""
+        return isinstance(self.surface, Rotating)
+
+    @property
     def state_names(self) -> tuple[str, ...]:
-        return _rolling.state_names(("x", "xdot", "y", "ydot"), self.rolling)
+        names = _rolling.state_names(("x", "xdot", "y", "ydot"), self.rolling)
+        return names + ("surface_angle",) if self.moving else names
 
     @property
     def observables(self) -> dict[str, tuple[str, str]]:
-        return _rolling.observables(BALL_OBSERVABLES, self.rolling)
+        base = _rolling.observables(BALL_OBSERVABLES, self.rolling)
+        return {**base, **JACOBI_OBSERVABLE} if self.moving else base
 
     # -- the embedding: contact point, normal, centre ---------------------------------------------
 
+    def coordinates(self, y: Array) -> tuple[Array, Array]:
+        """(q, qdot): (x, y) and their rates, with the surface's angle and rate when it moves."""
+        q, qdot = _rolling.split(y)
+        if not self.moving:
+            return q, qdot
+        return jnp.append(q, y[-1]), jnp.append(qdot, self.surface.omega)
+
+    def field(self, q: Array) -> AbstractHeightField:
+        """The height field under the ball, turned to the angle q[2] on a moving surface."""
+        return self.surface.at(q[2]) if self.moving else self.surface
+
     def normal(self, q: Array) -> Float[Array, "3"]:
-        """The upward unit normal at the contact q = (x, y)."""
-        fx, fy = self.surface.gradient(q[0], q[1])
+        """The upward unit normal at the contact q = (x, y[, angle])."""
+        fx, fy = self.field(q).gradient(q[0], q[1])
         return jnp.stack([-fx, -fy, jnp.ones_like(fx)]) / jnp.sqrt(1 + fx**2 + fy**2)
 
     def centre(self, q: Array) -> Float[Array, "3"]:
         """c = (x, y, f(x, y)) + r n."""
-        contact = jnp.stack([q[0], q[1], self.surface.height(q[0], q[1])])
+        contact = jnp.stack([q[0], q[1], self.field(q).height(q[0], q[1])])
         return contact + self.radius * self.normal(q)
+
+    def surface_motion(self, q: Array, qdot: Array) -> SurfaceMotion | None:
+        """The surface's velocity U and its rate at the contact; None on a fixed surface."""
+        return self.surface.motion(qdot[:2], q[:2]) if self.moving else None
 
     def centre_height(self, q: Array) -> Scalar:
         """The z of the centre, f(x, y) + r n_z."""
@@ -138,18 +171,21 @@ class RollingBall(AbstractModel):
         return _vector_field(self, y)
 
     def _vector_field(self, y: Array) -> Array:
-        return _rolling.interleaved_field(self, y, self.surface.in_domain(y[0], y[2]))
+        return _rolling.interleaved_field(self, y, self._field_at(y).in_domain(y[0], y[2]))
+
+    def _field_at(self, y: Array) -> AbstractHeightField:
+        return self.field(self.coordinates(y)[0])
 
     # -- observables -----------------------------------------------------------------------------
 
     def position(self, y: Array) -> Float[Array, "3"]:
-        return self.centre(y[0:4:2])
+        return self.centre(self.coordinates(y)[0])
 
     def unit_normal(self, y: Array) -> Float[Array, "3"]:
-        return self.normal(y[0:4:2])
+        return self.normal(self.coordinates(y)[0])
 
     def speed(self, y: Array) -> Scalar:
-        return safe_sqrt(self.speed_squared(*_rolling.split(y)))
+        return safe_sqrt(self.speed_squared(*self.coordinates(y)))
 
     def kinetic_energy(self, y: Array) -> Scalar:
         return _rolling.kinetic_energy(self, y)
@@ -160,12 +196,16 @@ class RollingBall(AbstractModel):
     def angular_momentum(self, y: Array) -> Scalar:
         """L_z = m (c_x v_y - c_y v_x) of the centre (m rho^2 phidot on a surface of revolution
         with r = 0, the paper's eq. 19)."""
-        q, qdot = _rolling.split(y)
+        q, qdot = self.coordinates(y)
         centre, velocity = jax.jvp(self.centre, (q,), (qdot,))
         return self.m * (centre[0] * velocity[1] - centre[1] * velocity[0])
 
+    def jacobi_integral(self, y: Array) -> Scalar:
+        """The energy in the frame turning with the surface (docs/models.md)."""
+        return _rolling.jacobi_integral(self, y)
+
     def normal_force(self, y: Array) -> Scalar:
-        return _rolling.normal_force(self, *_rolling.split(y))
+        return _rolling.normal_force(self, *self.coordinates(y))
 
     def friction_force(self, y: Array) -> Scalar:
         return _rolling.friction_force(self, y)
@@ -175,8 +215,8 @@ class RollingBall(AbstractModel):
     def principal_curvatures(self, y: Array) -> Float[Array, "2"]:
         """The surface's principal curvatures at the contact, largest first (> 0 concave up):
         the eigenvalues of G^-1 B, G = I + grad f grad f^T, B = Hessian / sqrt(det G)."""
-        gradient = self.surface.gradient(y[0], y[2])
-        hessian = self.surface.hessian(y[0], y[2])
+        field = self._field_at(y)
+        gradient, hessian = field.gradient(y[0], y[2]), field.hessian(y[0], y[2])
         det_g = 1 + gradient @ gradient
         shape = (hessian - jnp.outer(gradient, gradient @ hessian) / det_g) / jnp.sqrt(det_g)
         mean = 0.5 * jnp.trace(shape)
@@ -189,13 +229,13 @@ class RollingBall(AbstractModel):
         return 1 - self.radius * self.principal_curvatures(y)[0]
 
     def valid_state(self, y: Array) -> Bool[Array, ""]:
-        return jnp.all(jnp.isfinite(y)) & self.surface.in_domain(y[0], y[2])
+        return jnp.all(jnp.isfinite(y)) & self._field_at(y).in_domain(y[0], y[2])
 
     def domain_margin(self, y: Array) -> Scalar:
-        return self.surface.domain_margin(y[0], y[2])
+        return self._field_at(y).domain_margin(y[0], y[2])
 
     def steepness(self, y: Array) -> Scalar:
-        return safe_sqrt(jnp.sum(self.surface.gradient(y[0], y[2]) ** 2))
+        return safe_sqrt(jnp.sum(self._field_at(y).gradient(y[0], y[2]) ** 2))
 
     def stops(self) -> tuple:
         """Lift-off (and slip with mu_static), then a vertical wall, the domain's edge and the
@@ -203,9 +243,9 @@ class RollingBall(AbstractModel):
         return contact_stops(self) + BALL_VALIDITY_STOPS
 
     def natural_scales(self, y: Array) -> Float[Array, " d"]:
-        """Scales (L, L w, L, L w[, L w]): L the contact's distance from the origin (else the
-        radius of curvature, else 1), w the largest of speed / L and the gravitational
-        frequencies."""
+        """Scales (L, L w, L, L w[, L w][, 1]): L the contact's distance from the origin (else
+        the radius of curvature, else 1), w the largest of speed / L, the gravitational
+        frequencies and a moving surface's rate; a surface's angle is in radians."""
         kappa = jnp.abs(self.principal_curvatures(y)[0])
         distance = jnp.sqrt(y[0] ** 2 + y[2] ** 2)
         fallback = jnp.where(jnp.isfinite(kappa) & (kappa > 0), 1 / kappa, 1.0)
@@ -214,11 +254,15 @@ class RollingBall(AbstractModel):
         curvature_rate = safe_sqrt(
             self.g * jnp.where(jnp.isfinite(kappa), kappa, 0.0) / (1 + self.k)
         )
+        if self.moving:
+            curvature_rate = jnp.maximum(curvature_rate, jnp.abs(self.surface.omega))
         speed = jnp.sqrt(y[1] ** 2 + y[3] ** 2)
         rate = _rolling.rate_scale(self, length, speed, self.steepness(y), curvature_rate)
         scales = _rolling.spin_scale(
             self, jnp.stack([length, length * rate, length, length * rate])
         )
+        if self.moving:
+            scales = jnp.append(scales, jnp.ones_like(length))
         return jax.lax.stop_gradient(jnp.where(jnp.isfinite(scales), scales, 1.0))
 
     def prepared(self) -> "RollingBall":

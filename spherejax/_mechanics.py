@@ -3,7 +3,9 @@
     d/dt (dL/dqdot) - dL/dq = Q          (eqs. 15 and 45 of the paper)
 
 expands to  M(q, qdot) qddot = dL/dq + Q - (d^2 L / dqdot dq) qdot  with the mass matrix
-M = d^2 L / dqdot^2. The mixed term is one forward-mode product (a `jax.jvp` of the momentum
+M = d^2 L / dqdot^2. Trailing coordinates may be driven (a turning surface's angle): their rates
+are given and their accelerations zero, so only the rows and columns of the free ones are solved.
+The mixed term is one forward-mode product (a `jax.jvp` of the momentum
 p = dL/dqdot along qdot), M is `jax.jacfwd` of p in qdot, and the small system is solved in closed
 form for one or two degrees of freedom and by LU otherwise. This is a few percent faster than one
 `jax.linearize` of p serving both, and about 2.7x faster than `jax.hessian` with an LU solve
@@ -37,19 +39,23 @@ def euler_lagrange_accelerations(
     q: Float[Array, " d"],
     qdot: Float[Array, " d"],
     force: Float[Array, " d"] | None = None,
-) -> Float[Array, " d"]:
+    free: int | None = None,
+) -> Float[Array, " f"]:
     """The accelerations qddot that the Euler–Lagrange equations with force Q give.
 
     **Arguments:**
     - `lagrangian`: L(q, qdot), a scalar function of two 1-D arrays.
     - `q`, `qdot`: generalized coordinates and velocities.
     - `force`: the generalized (non-conservative) force Q, or None for zero.
+    - `free`: how many leading coordinates are free (all by default); the others are driven at
+      the rates given in qdot, with zero acceleration.
 
-    **Returns:** qddot, the same shape as q.
+    **Returns:** qddot of the free coordinates.
     """
     dl_dq = jax.grad(lagrangian, argnums=0)(q, qdot)
     momentum = jax.grad(lagrangian, argnums=1)
     _, mixed = jax.jvp(lambda coords: momentum(coords, qdot), (q,), (qdot,))
     mass = jax.jacfwd(momentum, argnums=1)(q, qdot)
     rhs = dl_dq - mixed if force is None else dl_dq - mixed + force
-    return _solve_small(mass, rhs)
+    free = q.shape[0] if free is None else free
+    return _solve_small(mass[:free, :free], rhs[:free])

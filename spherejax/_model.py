@@ -113,6 +113,14 @@ class RollingSphere(AbstractModel):
 
     # -- the Lagrangian and its ingredients, in generalized coordinates q = (rho, phi) ------------
 
+    def coordinates(self, y: State) -> tuple[Coords, Coords]:
+        """(q, qdot) = ((rho, phi), (rhodot, phidot))."""
+        return _rolling.split(y)
+
+    def surface_motion(self, q: Coords, qdot: Coords) -> None:
+        """None: the paper's surface is at rest."""
+        del q, qdot
+
     def speed_squared(self, q: Coords, qdot: Coords) -> Scalar:
         """|v|^2 = (1 + f'^2) rhodot^2 + rho^2 phidot^2, eq. (11)."""
         rho, rhodot, phidot = q[0], qdot[0], qdot[1]
@@ -180,11 +188,11 @@ class RollingSphere(AbstractModel):
 
     def normal_force(self, y: State) -> Scalar:
         """The physical normal force N = m (a.n + g n_z); negative means the sphere would leave."""
-        return _rolling.normal_force(self, *_rolling.split(y))
+        return _rolling.normal_force(self, *self.coordinates(y))
 
     def normal_force_paper(self, y: State) -> Scalar:
         """The paper's eq. (61), through the identity m ((1 + k) a.n + g n_z) (finite at f' = 0)."""
-        a_normal, normal_z = self.normal_parts(*_rolling.split(y))
+        a_normal, normal_z = self.normal_parts(*self.coordinates(y))
         return self.m * ((1 + self.k) * a_normal + self.g * normal_z)
 
     def friction_force(self, y: State) -> Scalar:
@@ -195,7 +203,7 @@ class RollingSphere(AbstractModel):
 
     def speed(self, y: State) -> Scalar:
         """|v|, the speed of the sphere's centre."""
-        return safe_sqrt(self.speed_squared(*_rolling.split(y)))
+        return safe_sqrt(self.speed_squared(*self.coordinates(y)))
 
     def kinetic_energy(self, y: State) -> Scalar:
         """T = m (1 + k) |v|^2 / 2, eq. (9), translation plus rolling."""

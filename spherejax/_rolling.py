@@ -14,11 +14,15 @@ with v = r omega x n give (docs/models.md, "The marble")
     (1 + k) a_t = g_t + F_t / m + k s (n x dn/dt),     ds/dt = n . (v x dn/dt),
 
 that is the rubber ball's Euler–Lagrange equations with one more generalized force,
-Q_spin = m k s J^T (n x dn/dt), J = dc/dq. Drag and rolling resistance act on the centre's
-velocity as the generalized force Q = -(|F| / |v|) d(|v|^2 / 2)/d(qdot) (eqs. 46-48). A model
-supplies `rolling`, `centre`, `normal` (the unit normal at q), `centre_height` (its z alone,
-cheaper inside the equations of motion), `speed_squared` and `normal_parts` (a.n and n_z);
-everything else is here.
+Q_spin = m k s J^T (n x dn/dt), J = dc/dq. On a moving surface, whose material point at the
+contact moves at U, the constraint relative to the surface adds k dU/dt to the right-hand side,
+the spin rate becomes n . ((v - U) x dn/dt), and the rubber ball keeps s = r omega n_z (no spin
+relative to the surface); the surface's angle is a driven coordinate of c (docs/models.md,
+"Moving surfaces"). Drag and rolling resistance act on the centre's velocity as the generalized
+force Q = -(|F| / |v|) d(|v|^2 / 2)/d(qdot) (eqs. 46-48). A model supplies `rolling`,
+`coordinates` (q and qdot of a state, driven ones last), `centre`, `normal` (the unit normal at
+q), `centre_height` (its z alone, cheaper inside the equations of motion), `speed_squared`,
+`normal_parts` (a.n and n_z) and `surface_motion`; everything else is here.
 """
 
 import warnings
@@ -134,18 +138,33 @@ def normal_rate(model, q: Array, qdot: Array) -> tuple[Array, Array]:
     return jax.jvp(model.normal, (q,), (qdot,))
 
 
-def spin_force(model, q: Array, qdot: Array, spin: Scalar) -> tuple[Array, Scalar]:
-    """The marble's generalized force m k s J^T (n x dn/dt) and ds/dt = n . (v x dn/dt)."""
+def contact_spin(model, normal: Array, motion, spin: Scalar | None) -> Scalar | None:
+    """The spin s = r (omega . n): the marble's own; r omega_surface n_z for a rubber ball on a
+    moving surface (no spin relative to it); None for a rubber ball on a fixed one."""
+    if spin is None and motion is not None:
+        return model.radius * motion.omega * normal[2]
+    return spin
+
+
+def rolling_force(model, q: Array, qdot: Array, spin: Scalar | None) -> tuple[Array, Scalar]:
+    """The generalized force m k J^T (s n x dn/dt + dU/dt) of the spin and of the surface's
+    motion, and the marble's ds/dt = n . ((v - U) x dn/dt)."""
     normal, normal_dot = normal_rate(model, q, qdot)
+    motion = model.surface_motion(q, qdot)
+    spin = contact_spin(model, normal, motion, spin)
     _, pullback = jax.vjp(model.centre, q)
     velocity = jax.jvp(model.centre, (q,), (qdot,))[1]
-    (force,) = pullback(model.m * model.k * spin * jnp.cross(normal, normal_dot))
+    push = spin * jnp.cross(normal, normal_dot)
+    if motion is not None:
+        push, velocity = push + motion.acceleration, velocity - motion.velocity
+    (force,) = pullback(model.m * model.k * push)
     return force, normal @ jnp.cross(velocity, normal_dot)
 
 
 def accelerations(model, q: Array, qdot: Array, spin: Scalar | None = None) -> Array:
-    """qddot from the Euler–Lagrange equations with the dissipative force (eqs. 15, 45) and,
-    for the marble (spin given), the spin's force."""
+    """qddot of the free coordinates from the Euler–Lagrange equations with the dissipative
+    force (eqs. 15, 45) and, for the marble (spin given) or on a moving surface, the rolling
+    force."""
     return _accelerations_and_spin_rate(model, q, qdot, spin)[0]
 
 
@@ -155,10 +174,12 @@ def _accelerations_and_spin_rate(model, q, qdot, spin):
     if rate is not None:
         half_speed_squared = jax.grad(lambda v: 0.5 * model.speed_squared(q, v))
         force = -rate * half_speed_squared(qdot)
-    if spin is not None:
-        coupling, spin_rate = spin_force(model, q, qdot, spin)
+    if spin is not None or model.surface_motion(q, qdot) is not None:
+        coupling, spin_rate = rolling_force(model, q, qdot, spin)
         force = coupling if force is None else force + coupling
-    qddot = euler_lagrange_accelerations(lambda a, b: lagrangian(model, a, b), q, qdot, force)
+    qddot = euler_lagrange_accelerations(
+        lambda a, b: lagrangian(model, a, b), q, qdot, force, free=2
+    )
     return qddot, spin_rate
 
 
@@ -168,11 +189,14 @@ def spin_of(model, y: Array) -> Scalar | None:
 
 
 def interleaved_field(model, y: Array, in_domain) -> Array:
-    """dy/dt for y = (q0, q0dot, q1, q1dot[, spin]); NaN where `in_domain` is False."""
-    q, qdot = split(y)
-    qddot, spin_rate = _accelerations_and_spin_rate(model, q, qdot, spin_of(model, y))
+    """dy/dt for y = (q0, q0dot, q1, q1dot[, spin][, surface angle]); NaN where `in_domain` is
+    False."""
+    q, qdot = model.coordinates(y)
+    spin = spin_of(model, y)
+    qddot, spin_rate = _accelerations_and_spin_rate(model, q, qdot, spin)
     parts = [qdot[0], qddot[0], qdot[1], qddot[1]]
-    field = jnp.stack(parts if spin_rate is None else parts + [spin_rate])
+    parts = parts if spin is None else parts + [spin_rate]
+    field = jnp.stack(parts + list(qdot[2:]))
     return jnp.where(in_domain, field, jnp.nan)
 
 
@@ -187,21 +211,27 @@ def curvature_acceleration(model, q: Array, qdot: Array) -> Float[Array, "3"]:
 
 def acceleration(model, y: Array) -> Float[Array, "3"]:
     """The acceleration of the centre in space."""
-    q, qdot = split(y)
+    q, qdot = model.coordinates(y)
     qddot = accelerations(model, q, qdot, spin_of(model, y))
+    qddot = jnp.concatenate([qddot, jnp.zeros_like(q[2:])])  # driven: no acceleration
     tangent = jax.jvp(model.centre, (q,), (qddot,))[1]
     return tangent + curvature_acceleration(model, q, qdot)
 
 
 def friction_vector(model, y: Array) -> Float[Array, "3"]:
-    """The tangential contact force that rolling requires: -k m a_t for the rubber ball (the
-    torque about n is whatever keeps the spin 0), -k m (a_t - s n x dn/dt) for the marble."""
+    """The tangential contact force that rolling requires: -k m a_t for the rubber ball on a
+    fixed surface (the torque about n is whatever keeps the spin 0), -k m (a - s n x dn/dt -
+    dU/dt)_t with the spin s and the surface's motion U otherwise."""
     accel = acceleration(model, y)
-    normal, normal_dot = normal_rate(model, *split(y))
-    tangential = accel - (accel @ normal) * normal
-    if model.rolling == "marble":
-        tangential = tangential - y[4] * jnp.cross(normal, normal_dot)
-    return -model.k * model.m * tangential
+    q, qdot = model.coordinates(y)
+    normal, normal_dot = normal_rate(model, q, qdot)
+    motion = model.surface_motion(q, qdot)
+    spin = contact_spin(model, normal, motion, spin_of(model, y))
+    if spin is not None:
+        accel = accel - spin * jnp.cross(normal, normal_dot)
+    if motion is not None:
+        accel = accel - motion.acceleration
+    return -model.k * model.m * (accel - (accel @ normal) * normal)
 
 
 def friction_force(model, y: Array) -> Scalar:
@@ -211,11 +241,38 @@ def friction_force(model, y: Array) -> Scalar:
 
 
 def kinetic_energy(model, y: Array) -> Scalar:
-    """T = m (1 + k) |v|^2 / 2, eq. (9): translation plus rolling; the marble adds m k s^2 / 2."""
-    translation = 0.5 * model.m * (1 + model.k) * model.speed_squared(*split(y))
-    if model.rolling == "marble":
-        return translation + 0.5 * model.m * model.k * y[4] ** 2
-    return translation
+    """T = m (1 + k) |v|^2 / 2, eq. (9): translation plus rolling; the marble adds m k s^2 / 2.
+    On a moving surface the rolling part is m k (|v - U|^2 + s^2) / 2."""
+    q, qdot = model.coordinates(y)
+    motion = model.surface_motion(q, qdot)
+    if motion is None:
+        translation = 0.5 * model.m * (1 + model.k) * model.speed_squared(q, qdot)
+        if model.rolling == "marble":
+            return translation + 0.5 * model.m * model.k * y[4] ** 2
+        return translation
+    velocity = jax.jvp(model.centre, (q,), (qdot,))[1]
+    spin = contact_spin(model, model.normal(q), motion, spin_of(model, y))
+    relative = velocity - motion.velocity
+    rolling = 0.5 * model.m * model.k * (relative @ relative + spin**2)
+    return 0.5 * model.m * velocity @ velocity + rolling
+
+
+def jacobi_integral(model, y: Array) -> Scalar:
+    """E_J = m (1 + k) |w|^2 / 2 + m k s_rel^2 / 2 + m g c_z - m omega^2 (c_x^2 + c_y^2) / 2, the
+    energy in the frame turning with the surface at omega: w = v - omega e_z x c is the centre's
+    velocity in that frame and s_rel = s - r omega n_z the spin relative to the surface (0 for
+    the rubber ball). Conserved without dissipation (docs/models.md)."""
+    q, qdot = model.coordinates(y)
+    motion = model.surface_motion(q, qdot)
+    centre, velocity = jax.jvp(model.centre, (q,), (qdot,))
+    omega = motion.omega
+    relative = velocity - omega * jnp.stack([-centre[1], centre[0], jnp.zeros_like(omega)])
+    normal = model.normal(q)
+    spin = contact_spin(model, normal, motion, spin_of(model, y))
+    spin_relative = spin - model.radius * omega * normal[2]
+    kinetic = 0.5 * model.m * ((1 + model.k) * relative @ relative + model.k * spin_relative**2)
+    centrifugal = 0.5 * model.m * omega**2 * (centre[0] ** 2 + centre[1] ** 2)
+    return kinetic + model.m * model.g * centre[2] - centrifugal
 
 
 def rate_scale(model, length: Scalar, speed: Scalar, slope: Scalar, rate: Scalar) -> Scalar:

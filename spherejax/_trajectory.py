@@ -14,7 +14,8 @@ class Trajectory(eqx.Module):
 
     Every state component is an attribute by its name in `model.state_names` (`traj.rho`,
     `traj.phidot` for a `RollingSphere`, `traj.xdot` for a `RollingBall`); `x`, `y`, `z` are the
-    centre's position, and every quantity of `model.observables` is an attribute.
+    centre's position, and every quantity of `model.observables` is an attribute (a model's own,
+    such as a moving surface's `jacobi_integral`, by the model's method of that name).
 
     **Fields:** `model`, `t` (T,), `ys` (the samples in the model's state order, (..., T, d)),
     `status` (an `sj.Status` code per solve), `t_end` (the time reached), `num_steps`, `y_end`
@@ -39,6 +40,8 @@ class Trajectory(eqx.Module):
         names = self.model.state_names
         if name in names:
             return self.ys[..., names.index(name)]
+        if name in self.model.observables:  # a model's own observable of one state
+            return self._per_state(getattr(self.model, name))
         raise AttributeError(
             f"a Trajectory of {type(self.model).__name__} has no {name!r}; its state is "
             f"{', '.join(names)} and its observables are {', '.join(self.model.observables)}."
