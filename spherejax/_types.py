@@ -1,6 +1,6 @@
 """jaxtyping aliases used across spherejax."""
 
-from jaxtyping import Array, ArrayLike, Bool, Float, Int
+from jaxtyping import Array, ArrayLike, Bool, Complex, Float, Int
 
 Scalar = Float[Array, ""]
 ScalarLike = Float[ArrayLike, ""]
@@ -16,6 +16,7 @@ __all__ = [
     "Array",
     "ArrayLike",
     "Bool",
+    "Complex",
     "Float",
     "Int",
     "Scalar",

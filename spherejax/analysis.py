@@ -19,6 +19,11 @@ The marble (rolling="marble") exchanges L and its spin s along the meridian, lin
 
 and everything above holds with phidot = L(rho) / rho^2. Its separatrices are for a start
 without spin.
+
+Moving surfaces (`sj.Rotating`): Floquet multipliers of any model's motion over a period, by
+the variational equations (`floquet_multipliers`, `_floquet`), and the rotating saddle trap's
+windows, in closed form from the co-rotating linearisation and by root finding on the Floquet
+margins (`trap_windows`, `trap_edge`, `most_robust_rate`, `_trap`).
 """
 
 import enum
@@ -30,6 +35,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import concrete_values
+from ._floquet import Floquet as Floquet
+from ._floquet import floquet_multipliers as floquet_multipliers
 from ._integrate import simulate
 from ._model import RollingSphere
 from ._orbit import Orbit, checked, start_state
@@ -37,6 +44,13 @@ from ._orbit_quadrature import RadialPath, bound_integral, liftoff_along, liftof
 from ._orbit_roots import Thresholds, turning_radii
 from ._routh import Reduction, circular_spin_correction
 from ._status import Status
+from ._trap import corotating_exponents as corotating_exponents
+from ._trap import corotating_matrix as corotating_matrix
+from ._trap import most_robust_rate as most_robust_rate
+from ._trap import stability_margins as stability_margins
+from ._trap import trap_edge as trap_edge
+from ._trap import trap_margin as trap_margin
+from ._trap import trap_windows as trap_windows
 from ._types import Array, ArrayLike
 
 
