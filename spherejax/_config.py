@@ -3,9 +3,10 @@
 Sections: [surface] kind ("power", the paper's z = a (rho - h)^n in polar coordinates, by
 default; "revolution", the same surface for a ball in (x, y); "paraboloid", z = (a x^2 + b
 y^2)/2; "grid", a height map `file`: an NPZ with arrays x, y, z or a CSV of x, y, z rows), a, h,
-n, b, file; [sphere] k, m, g, mu_static, rolling_resistance, radius (not for "power"), rolling
+n, b, file, and omega (the surface turns about the vertical axis at omega rad/s; not for
+"power"); [sphere] k, m, g, mu_static, rolling_resistance, radius (not for "power"), rolling
 ("rubber" or "marble"); [drag] coeffs; [initial] rho, rhodot, phi, phidot ("power") or x, xdot,
-y, ydot (the others), and spin (a marble's); [run] t1,
+y, ydot (the others), spin (a marble's) and surface_angle (a turning surface's); [run] t1,
 num_points, rtol, atol, max_steps; [sweep] store, chunk_size, num_points, resume and
 [sweep.axes] (name = [values] or {start, stop, num}); [fit] kind ("orbit" or "trajectory"),
 params, fit_y0, steps, method, [fit.target] semi_major_axis, eccentricity, GM, periapsis_angle
@@ -53,7 +54,12 @@ def _axis(v):
 
 
 SURFACE_KINDS = ("power", "revolution", "paraboloid", "grid")
-SURFACE_KEYS = {"power": "ahn", "revolution": "ahn", "paraboloid": "ab", "grid": ("file",)}
+SURFACE_KEYS = {
+    "power": "ahn",
+    "revolution": ("a", "h", "n", "omega"),
+    "paraboloid": ("a", "b", "omega"),
+    "grid": ("file", "omega"),
+}
 NUMBER = (_number, "a finite number")
 POSITIVE = (lambda v: _number(v) and v > 0, "a finite number > 0")
 NONNEGATIVE = (lambda v: _number(v) and v >= 0, "a finite number >= 0")
@@ -66,6 +72,7 @@ SCHEMA = {
         "n": NUMBER,
         "b": NUMBER,
         "file": (lambda v: isinstance(v, str) and v != "", "an NPZ or CSV path (string)"),
+        "omega": NUMBER,
     },
     "sphere": {
         "k": (lambda v: _number(v) and -1 < v, "a number > -1 (a sphere: 0 <= k <= 2/3)"),
@@ -87,7 +94,7 @@ SCHEMA = {
         "rhodot": NUMBER,
         "phi": NUMBER,
         "phidot": NUMBER,
-        **{name: NUMBER for name in ("x", "xdot", "y", "ydot", "spin")},
+        **{name: NUMBER for name in ("x", "xdot", "y", "ydot", "spin", "surface_angle")},
     },
     "run": {
         "t1": POSITIVE,
@@ -177,9 +184,14 @@ def _check_kind(path, data: dict, kind: str) -> None:
     names = ("rho", "rhodot", "phi", "phidot") if polar else ("x", "xdot", "y", "ydot")
     rolling = data.get("sphere", {}).get("rolling", "rubber")
     names += ("spin",) if rolling == "marble" else ()
+    names += ("surface_angle",) if "omega" in data.get("surface", {}) else ()
+    hints = {
+        "spin": ' (a spin needs [sphere] rolling = "marble")',
+        "surface_angle": " (a surface angle needs [surface] omega)",
+    }
     for key in data.get("initial", {}):
         if key not in names:
-            hint = ' (a spin needs [sphere] rolling = "marble")' if key == "spin" else ""
+            hint = hints.get(key, "")
             raise ConfigError(
                 f"{path}: initial.{key} does not apply to [surface] kind = {kind!r}; its state "
                 f"is {', '.join(names)}{hint}"
@@ -189,16 +201,20 @@ def _check_kind(path, data: dict, kind: str) -> None:
 def _surface(config: dict, kind: str):
     from ._grid_surface import GridSurface
     from ._height_field import Paraboloid, Revolution
+    from ._rotating import Rotating
     from ._surface import PowerSurface
 
-    table = {k: v for k, v in config.get("surface", {}).items() if k != "kind"}
+    table = {k: v for k, v in config.get("surface", {}).items() if k not in ("kind", "omega")}
     if kind == "power":
         return PowerSurface(**table)
     if kind == "revolution":
-        return Revolution(PowerSurface(**table))
-    if kind == "paraboloid":
-        return Paraboloid(**table)
-    return GridSurface(*load_height_map(config, table["file"]))
+        surface = Revolution(PowerSurface(**table))
+    elif kind == "paraboloid":
+        surface = Paraboloid(**table)
+    else:
+        surface = GridSurface(*load_height_map(config, table["file"]))
+    omega = config.get("surface", {}).get("omega")
+    return surface if omega is None else Rotating(surface, omega)
 
 
 def load_height_map(config: dict, name: str):

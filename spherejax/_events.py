@@ -89,7 +89,12 @@ FIT_STOP = Stop(
     Status.BALL_DOES_NOT_FIT,
     "the ball's radius reached a principal radius of curvature of the surface",
 )
-BALL_VALIDITY_STOPS = (STEEPNESS_STOP, DOMAIN_EDGE_STOP, FIT_STOP)
+BALL_STEEPNESS_STOP = Stop(
+    _steepness,
+    Status.SINGULAR,
+    f"the surface's slope under the ball passed {MAX_SLOPE:.0e}: a near-vertical wall",
+)
+BALL_VALIDITY_STOPS = (BALL_STEEPNESS_STOP, DOMAIN_EDGE_STOP, FIT_STOP)
 FIT_TOLERANCE = 1e-4
 """A solve whose step size collapses where 1 - r kappa <= FIT_TOLERANCE has reached the radius
 of curvature: there the contact point's speed diverges (the centre's does not), so the steps

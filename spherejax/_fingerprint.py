@@ -109,11 +109,12 @@ def _static_callables(node) -> list:
     return found
 
 
-def fingerprint(model, y0s, params, settings, *, resume: bool) -> str:
+def fingerprint(model, y0s, params, settings, *, resume: bool, events=()) -> str:
     """A hash of every input that determines the result of a sweep.
 
     **Arguments:** the sweep's `model`, `y0s`, `params` (path -> values) and `settings`;
-    `resume`: whether the sweep means to resume. A model whose callables cannot be fingerprinted
+    `resume`: whether the sweep means to resume; `events`, its stop conditions (hashed like the
+    model's callables). A model or event whose callables cannot be fingerprinted
     raises `UnfingerprintableError` when resuming, and gets a fingerprint no later sweep matches
     otherwise.
     """
@@ -121,12 +122,12 @@ def fingerprint(model, y0s, params, settings, *, resume: bool) -> str:
     leaves, treedef = jax.tree.flatten(model)
     digest.update(_ADDRESS.sub("", str(treedef)).encode())
     try:
-        for fn in _static_callables(model):
+        for fn in (*_static_callables(model), *events):
             digest.update(_describe(fn, set()).encode())
     except UnfingerprintableError as error:
         if resume:
             raise UnfingerprintableError(
-                f"this sweep cannot resume: {error}, a callable of the model, so a store could "
+                f"this sweep cannot resume: {error}, a callable of the model or an event, so a store could "
                 "not tell this sweep from another; pass resume=False (or use a fresh store)."
             ) from None
         digest.update(uuid.uuid4().bytes)

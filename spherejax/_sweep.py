@@ -9,7 +9,7 @@ recomputing exactly the chunks not yet marked.
 
 import math
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import equinox as eqx
 import jax
@@ -20,6 +20,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm.auto import tqdm
 
 from ._abstract_model import AbstractModel
+from ._events import Event
 from ._fingerprint import fingerprint
 from ._params import check_parameters, get_parameter, with_parameters
 from ._solve import DEFAULT_MAX_STEPS, SolveOptions, initial_statuses, solve_batch
@@ -64,12 +65,12 @@ def sweep_grid(
 
 
 @eqx.filter_jit
-def _sweep_chunk(model, params, y0s, ts, t0, t1, options, trajectories):
+def _sweep_chunk(model, params, y0s, ts, t0, t1, options, trajectories, events):
     """The summaries of one chunk (the model's own, `AbstractModel.summaries`, after status,
     t_end, final and num_steps), and its samples as "ys" only when `trajectories`."""
     initial, index = initial_statuses(model, params, y0s)
     samples, status, t_end, steps, y_end, _ = solve_batch(
-        model, params, y0s, initial, index, ts, t0, t1, options, ()
+        model, params, y0s, initial, index, ts, t0, t1, options, events
     )
 
     def summarise(p, y0, states, end):
@@ -134,6 +135,7 @@ def sweep(
     rtol: float = 1e-10,
     atol: float = 1e-12,
     max_steps: int = DEFAULT_MAX_STEPS,
+    events: Sequence[Event] = (),
 ) -> SweepResult:
     """Solve many initial states (and model parameters) and summarise each trajectory.
 
@@ -148,13 +150,17 @@ def sweep(
     - `progress`: a tqdm progress bar (rate and ETA) when standard error is a terminal.
     - `trajectories`: also keep the samples (N, num_points, 4); for small sweeps.
     - `num_points`: samples per trajectory; the model's summaries (rho_min, rho_max, z_min and
-      the energy change) are taken over them and the end state. `rtol`, `atol`, `max_steps`:
-      as in `simulate` (`SolveOptions`).
+      the energy change) are taken over them and the end state. `rtol`, `atol`, `max_steps`,
+      `events` (functions (t, y, model) whose down-crossing of zero stops a row with status
+      EVENT, such as leaving a region): as in `simulate`.
 
     **Returns:** a `SweepResult`. Rows of invalid input get INVALID_INPUT; invalid parameter
     values raise ValueError before any solve.
     """
     y0s, params = _check_inputs(model, y0s, params)
+    events = tuple(events)
+    if not all(callable(event) for event in events):
+        raise ValueError("events must be functions (t, y, model) -> scalar.")
     options = SolveOptions(rtol, atol, max_steps)
     if int(chunk_size) < 1 or int(num_points) < 2 or not (np.isfinite(t1 - t0) and t1 > t0):
         raise ValueError("sweep needs chunk_size >= 1, num_points >= 2 and finite t1 > t0.")
@@ -172,7 +178,9 @@ def sweep(
         names = list(model.state_names)
         units = [model.observables[name][0] for name in names]
         manifest |= dict(state_names=names, state_units=units, summaries=model.summary_units())
-        manifest["inputs_sha256"] = fingerprint(model, y0s, params, settings, resume=resume)
+        manifest["inputs_sha256"] = fingerprint(
+            model, y0s, params, settings, resume=resume, events=events
+        )
         if rank == 0:
             writer = SweepStore.open(store, manifest, y0s, params, ts, resume=resume)
         if processes > 1:
@@ -192,7 +200,7 @@ def sweep(
     padded = math.ceil(chunk / devices.size) * devices.size
     solve_args = (
         jnp.asarray(ts), jnp.asarray(t0, float), jnp.asarray(t1, float), options,
-        bool(trajectories),
+        bool(trajectories), events,
     )  # fmt: skip
     row_counts = [min(size, (i + 1) * chunk) - i * chunk for i in range(done.size)]
     bar = tqdm(

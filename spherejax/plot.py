@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 
 from . import analysis
 from ._model import RollingSphere
+from ._rotating import Rotating
 from ._status import NUMERICAL_FAILURES, OUTCOME_WORDS, Status
 from ._trajectory import Trajectory
 
@@ -66,12 +67,14 @@ def orbit_xy(traj: Trajectory, title: str | None = None) -> Figure:
     return fig
 
 
-def _surface_patch(traj: Trajectory, resolution: int):
+def _surface_patch(traj: Trajectory, resolution: int, angle: float = 0.0):
     """The surface around the path: a ring about the axis for the paper's model, a rectangle
-    about the contact points for a ball (NaN off the surface's domain)."""
+    about the contact points for a ball (NaN off the surface's domain); a turning surface as it
+    is when it has turned by `angle`."""
     if isinstance(traj.model, RollingSphere):
         return _surface_ring(traj, _finite(traj, "rho")[0], resolution)
     surface = traj.model.surface
+    surface = surface.at(jnp.asarray(angle, float)) if isinstance(surface, Rotating) else surface
     contact = np.asarray(traj.ys)[:, 0:4:2]
     contact = contact[np.all(np.isfinite(contact), axis=1)]
     low, high = contact.min(axis=0), contact.max(axis=0)
@@ -349,7 +352,11 @@ def animate(traj: Trajectory, path, frames: int = 150, fps: int = 25) -> Figure:
     times = _frame_times(traj, frames)
     fig = Figure(figsize=(4.8, 4.2), dpi=72, layout="constrained")
     ax = fig.add_subplot(projection="3d")
-    ax.plot_surface(*_surface_patch(traj, 30), color="0.75", alpha=0.4, linewidth=0)
+    moving = isinstance(getattr(traj.model, "surface", None), Rotating)
+    if moving:
+        angle = _finite(traj, "t", "x", "y", "z", "surface_angle")[4]
+        angles = np.interp(times, t, angle)
+    sheet = [ax.plot_surface(*_surface_patch(traj, 30), color="0.75", alpha=0.4, linewidth=0)]
     keep = t <= times[-1]
     ax.plot(x[keep], y[keep], z[keep], color="C0", lw=0.6, alpha=0.5)
     (trail,) = ax.plot([], [], [], color="C3", lw=1.5)
@@ -360,6 +367,10 @@ def animate(traj: Trajectory, path, frames: int = 150, fps: int = 25) -> Figure:
     position = [np.interp(times, t, c) for c in (x, y, z)]
 
     def update(i):
+        if moving:  # the surface turns under the ball
+            sheet.pop().remove()
+            patch = _surface_patch(traj, 30, angles[i])
+            sheet.append(ax.plot_surface(*patch, color="0.75", alpha=0.4, linewidth=0))
         start = max(0, i - 15)
         trail.set_data_3d(*(c[start : i + 1] for c in position))
         ball.set_data_3d(*(c[i : i + 1] for c in position))
