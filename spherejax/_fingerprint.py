@@ -127,8 +127,9 @@ def fingerprint(model, y0s, params, settings, *, resume: bool, events=()) -> str
     except UnfingerprintableError as error:
         if resume:
             raise UnfingerprintableError(
-                f"this sweep cannot resume: {error}, a callable of the model or an event, so a store could "
-                "not tell this sweep from another; pass resume=False (or use a fresh store)."
+                f"this sweep cannot resume: {error}, a callable of the model or an event, so a "
+                "store could not tell this sweep from another; pass resume=False (or use a fresh "
+                "store)."
             ) from None
         digest.update(uuid.uuid4().bytes)
     for array in (*leaves, y0s, *(params[path] for path in sorted(params))):
