@@ -53,4 +53,5 @@ nav:
       - Sweeps and the separatrix: notebooks/05_sweeps_separatrix.ipynb
       - Beyond the paper: notebooks/06_beyond_the_paper.ipynb
       - Rubber or marble?: notebooks/07_rubber_or_marble.ipynb
+      - The rotating saddle trap: notebooks/08_rotating_saddle_trap.ipynb
   - Changelog: changelog.md

@@ -208,6 +208,18 @@ BAD_CONFIGS = {
     "not finite": ({"initial": "rho = 1.0\nphidot = nan"}, "initial.phidot = nan must be a"),
     "rtol too small": ({"run": "t1 = 1.0\nrtol = 1e-30"}, "use rtol >= 2.2e-14."),
     "unknown section": ({"bogus": ""}, "unknown section [bogus]"),
+    "a turning polar surface": (
+        {"surface": "a = 1\nomega = 1.0"},
+        "surface.omega does not apply to [surface] kind = 'power'",
+    ),
+    "a rate that is not a number": (
+        {"surface": 'kind = "paraboloid"\nomega = "fast"', "initial": "x = 0.1"},
+        "surface.omega = 'fast' must be a finite number",
+    ),
+    "an angle without a turning surface": (
+        {"surface": 'kind = "paraboloid"', "initial": "x = 0.1\nsurface_angle = 0.5"},
+        "(a surface angle needs [surface] omega)",
+    ),
     "off the domain": ({"surface": "a = 1\nh = 2\nn = 0.5"}, "outside the surface's domain"),
     "not TOML": (None, "not valid TOML"),
 }

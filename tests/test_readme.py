@@ -30,6 +30,7 @@ def test_readme_python_blocks_run_in_order(tmp_path):
     promises = ("SUCCESS at t = 100", "2 solves: 2 SUCCESS.", "SINGULAR at t = 13.4997")
     promises += ("SUCCESS at t = 20", "reached the edge of the surface's domain")
     promises += ("0.8439003", "0.3507654")  # the escape separatrix at infinity; case 5's lift-off
+    promises += ("4.04075764", "1.0827177")  # the rotating saddle's windows, closed and Floquet
     for promise in promises:
         assert promise in out, out
     assert "Motion.FALLS" in out and "'falls in'" in out and "rho0" in out, out

@@ -167,21 +167,39 @@ def test_rolling_windows_agree_with_floquet_on_both_sides_of_every_edge(k):
 
 def test_rolling_windows_agree_with_long_integrations():
     """A ball displaced by 1e-3 from the centre stays within 2e-2 for 60 s (10 to 40 turns) 2%
-    inside every edge of the k = 2/5 windows, and leaves 2% outside."""
+    inside every edge of the k = 2/5 windows, and leaves 2% outside: a sweep over the rate, each
+    row stopped by an event where it leaves."""
     model = saddle(0.4, -2.0, 1.0)
-    edges = analysis.trap_windows(model).ravel()
-    edges = edges[np.isfinite(edges)]
+    windows = analysis.trap_windows(model)
+    edges = windows.ravel()[np.isfinite(windows.ravel())]
+    rates = np.concatenate([edges * 0.98, edges * 1.02])
 
     def leaves(t, y, model):
         return 2e-2 - jnp.hypot(y[0], y[2])
 
-    for rate in np.concatenate([edges * 0.98, edges * 1.02]):
-        inside = float(analysis.trap_margin(model, rate)) > 0
-        turning = saddle(0.4, -2.0, rate)
-        traj = sj.simulate(turning, [1e-3, 0.0, 1e-3, 0.0, 0.0], 60.0, events=(leaves,))
-        expected = sj.Status.SUCCESS if inside else sj.Status.EVENT
-        assert traj.status == expected, (rate, traj.message)
-        assert inside == any(lower < rate < upper for lower, upper in analysis.trap_windows(model))
+    y0s, params = sj.sweep_grid([1e-3, 0.0, 1e-3, 0.0, 0.0], {"surface.omega": rates}, model=model)
+    result = sj.sweep(
+        model, y0s, 60.0, params=params, events=(leaves,), chunk_size=len(rates), progress=False
+    )
+    inside = [any(lower < rate < upper for lower, upper in windows) for rate in rates]
+    assert sum(inside) == 3
+    expected = np.where(inside, sj.Status.SUCCESS, sj.Status.EVENT)
+    np.testing.assert_array_equal(result.status, expected)
+    margins = [float(analysis.trap_margin(model, rate)) for rate in rates]
+    np.testing.assert_array_equal(np.greater(margins, 0), inside)
+
+
+def test_a_config_file_turns_the_surface(tmp_path):
+    from spherejax import _config
+
+    path = tmp_path / "trap.toml"
+    path.write_text(
+        '[surface]\nkind = "paraboloid"\na = 1.0\nb = -2.0\nomega = 1.04\n'
+        "[sphere]\nk = 0.4\n[initial]\nx = 0.01\nsurface_angle = 0.5\n"
+    )
+    model, y0 = _config.model_and_state(_config.load(path))
+    assert isinstance(model.surface, sj.Rotating) and float(model.surface.omega) == 1.04
+    assert model.state_names[-1] == "surface_angle" and y0 == [0.01, 0.0, 0.0, 0.0, 0.5]
 
 
 def test_a_spinning_bowl_oscillates_in_its_two_circular_modes():
