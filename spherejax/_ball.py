@@ -106,6 +106,11 @@ class RollingBall(AbstractModel):
                 f"{type(self.surface).__name__}."
             )
         _rolling.check_rolling("RollingBall", self.rolling)
+        if self.moving and self.rolling_resistance is not None:
+            raise ValueError(
+                "RollingBall: rolling_resistance on a Rotating surface is not implemented (it "
+                "would act on the velocity relative to the surface); leave it None."
+            )
         check_parameter("RollingBall", "radius", self.radius, ">= 0", lambda v: v >= 0)
         _rolling.check_rolling_parameters(self, "RollingBall")
 

@@ -189,6 +189,23 @@ def test_rolling_windows_agree_with_long_integrations():
     np.testing.assert_array_equal(np.greater(margins, 0), inside)
 
 
+def test_what_a_turning_surface_refuses():
+    with pytest.raises(ValueError, match="rolling_resistance on a Rotating surface"):
+        sj.RollingBall(sj.Rotating(FIELD, 1.0), rolling_resistance=0.01)
+    with pytest.raises(ValueError, match="Rotating needs a surface"):
+        sj.Rotating("flat", 1.0)
+    with pytest.raises(ValueError, match="omega=nan"):
+        sj.Rotating(FIELD, np.nan)
+    with pytest.raises(ValueError, match="point contact"):
+        analysis.trap_windows(
+            sj.RollingBall(sj.Rotating(sj.Paraboloid(1.0, -2.0), 1.0), radius=0.1)
+        )
+    with pytest.raises(ValueError, match="turning paraboloid"):
+        analysis.trap_windows(sj.RollingBall(sj.Rotating(FIELD, 1.0)))
+    with pytest.raises(ValueError, match="y0 must have shape"):
+        analysis.floquet_multipliers(saddle(0.4, -2.0, 1.0), np.zeros(4), 1.0)
+
+
 def test_a_config_file_turns_the_surface(tmp_path):
     from spherejax import _config
 
