@@ -189,6 +189,50 @@ def test_rolling_windows_agree_with_long_integrations():
     np.testing.assert_array_equal(np.greater(margins, 0), inside)
 
 
+def test_floquet_decides_circular_orbits_on_a_funnel():
+    """A circular orbit of period T = 2 pi / phidot: its radial pair of multipliers is
+    exp(+-i 4 pi^2 / (apsidal angle)) where 3 + rho f''/f' > 0, and exp(+-sigma T),
+    sigma = phidot sqrt(-(3 + rho f''/f') / (1 + f'^2)), where it is negative (small
+    oscillations about the circle, docs/orbit-analysis.md); the other two are 1 (the orbit's
+    phase and its angular momentum), a Jordan block, so that they are found only to the square
+    root of the integration's error."""
+    for a, n in ((1.0, 0.5), (-1.0, -3.0)):
+        model = sj.RollingSphere(sj.PowerSurface(a, 0.0, n), k=0.4)
+        phidot = float(analysis.circular_phidot(model, 1.0))
+        floquet = analysis.floquet_multipliers(model, [1.0, 0.0, 0.0, phidot], 2 * np.pi / phidot)
+        slope, shape = a * n, 3 + (n - 1)
+        if analysis.circular_orbit_stable(model, 1.0):
+            phase = 4 * np.pi**2 / float(analysis.small_oscillation_apsidal_angle(model, 1.0))
+            pair = np.exp(1j * phase * np.array([1, -1]))
+        else:
+            sigma = phidot * np.sqrt(-shape / (1 + slope**2))
+            pair = np.exp(sigma * 2 * np.pi / phidot * np.array([1, -1]))
+        unit, radial = split_unit_pair(floquet.multipliers)
+        assert_same_set(radial, pair, 1e-8)
+        assert np.max(np.abs(unit - 1)) < 1e-4
+    # A spinning funnel: the circle at rate w of a point ball needs (1 + k) w^2 - k omega w =
+    # g f'/rho (step 4 of docs/models.md along the meridian); it stays a circle, and its
+    # multipliers decide its stability.
+    k, omega = 0.4, 0.7
+    funnel = sj.RollingBall(sj.Rotating(sj.PowerSurface(1.0, 0.0, 0.5), omega), k=k)
+    rate = max(np.roots([1 + k, -k * omega, -0.5]))
+    y0 = [1.0, 0.0, 0.0, rate, 0.0]
+    traj = sj.simulate(funnel, y0, 2 * np.pi / rate, **TIGHT)
+    np.testing.assert_allclose(np.hypot(traj.x, traj.y), 1.0, atol=1e-9)
+    floquet = analysis.floquet_multipliers(funnel, y0, 2 * np.pi / rate)
+    unit, radial = split_unit_pair(floquet.multipliers)
+    assert floquet.status == sj.Status.SUCCESS and np.max(np.abs(unit - 1)) < 1e-4
+    np.testing.assert_allclose(np.abs(radial), 1.0, atol=1e-8)  # on the unit circle: stable
+    assert np.min(np.abs(radial - 1)) > 1e-2
+
+
+def split_unit_pair(multipliers):
+    """The two multipliers nearest 1 and the other two."""
+    multipliers = np.asarray(multipliers)
+    order = np.argsort(np.abs(multipliers - 1))
+    return multipliers[order[:2]], multipliers[order[2:]]
+
+
 def test_what_a_turning_surface_refuses():
     with pytest.raises(ValueError, match="rolling_resistance on a Rotating surface"):
         sj.RollingBall(sj.Rotating(FIELD, 1.0), rolling_resistance=0.01)
