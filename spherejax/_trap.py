@@ -121,7 +121,8 @@ def stability_margins(floquet: Floquet) -> Float[Array, "3"]:
         raise ValueError("stability_margins needs the monodromy of a 4-dimensional state.")
     trace = jnp.trace(monodromy)
     second = 0.5 * (trace**2 - jnp.trace(monodromy @ monodromy))
-    return jnp.stack([2 - 2 * trace + second, 2 + 2 * trace + second, trace**2 - 4 * second + 8])
+    margins = [2 - 2 * trace + second, 2 + 2 * trace + second, trace**2 - 4 * second + 8]
+    return jnp.stack(margins) / 16
 
 
 def _centre_floquet(model: RollingBall, omega: Scalar) -> Floquet:
@@ -139,7 +140,7 @@ def trap_margin(model: RollingBall, omega: ArrayLike) -> Scalar:
     the turning paraboloid at rate omega, by Floquet theory over the period pi / omega:
     positive inside a window, negative outside, a smooth function of omega and of the model's
     parameters near an edge."""
-    return jnp.min(stability_margins(_centre_floquet(model, omega))) / 16
+    return jnp.min(stability_margins(_centre_floquet(model, omega)))
 
 
 def _margin(omega: Scalar, model: RollingBall) -> Scalar:
@@ -147,7 +148,7 @@ def _margin(omega: Scalar, model: RollingBall) -> Scalar:
 
 
 def _log_robustness(omega: Scalar, model: RollingBall) -> Scalar:
-    margins = stability_margins(_centre_floquet(model, omega)) / 16
+    margins = stability_margins(_centre_floquet(model, omega))
     return jnp.mean(jnp.log(jnp.maximum(margins, jnp.finfo(float).tiny)))
 
 
