@@ -42,6 +42,8 @@ BALL_OBSERVABLES = {
     "normal_force": ("N", "physical normal force m (a.n + g n_z); < 0 would leave the surface"),
     "friction_force": ("N", "static friction that rolling requires, k m |a_t|"),
 }
+"""Every sampled quantity of a rubber RollingBall's Trajectory: name -> (units, description);
+the marble adds its spin, a turning surface the Jacobi integral."""
 JACOBI_OBSERVABLE = {
     "jacobi_integral": (
         "J",
@@ -49,8 +51,7 @@ JACOBI_OBSERVABLE = {
         "- m omega^2 (x^2 + y^2) / 2, conserved without dissipation",
     )
 }
-"""Every sampled quantity of a rubber RollingBall's Trajectory: name -> (units, description);
-the marble adds its spin."""
+"""The observable a ball on a `Rotating` surface adds."""
 
 
 class RollingBall(AbstractModel):

@@ -265,13 +265,14 @@ def jacobi_integral(model, y: Array) -> Scalar:
     q, qdot = model.coordinates(y)
     motion = model.surface_motion(q, qdot)
     centre, velocity = jax.jvp(model.centre, (q,), (qdot,))
-    omega = motion.omega
-    relative = velocity - omega * jnp.stack([-centre[1], centre[0], jnp.zeros_like(omega)])
+    relative = velocity - model.surface.velocity(centre)
     normal = model.normal(q)
-    spin = contact_spin(model, normal, motion, spin_of(model, y))
-    spin_relative = spin - model.radius * omega * normal[2]
+    # The rubber ball's spin is the one without spin relative to the surface.
+    spin_relative = contact_spin(model, normal, motion, spin_of(model, y)) - contact_spin(
+        model, normal, motion, None
+    )
     kinetic = 0.5 * model.m * ((1 + model.k) * relative @ relative + model.k * spin_relative**2)
-    centrifugal = 0.5 * model.m * omega**2 * (centre[0] ** 2 + centre[1] ** 2)
+    centrifugal = 0.5 * model.m * motion.omega**2 * (centre[0] ** 2 + centre[1] ** 2)
     return kinetic + model.m * model.g * centre[2] - centrifugal
 
 

@@ -84,15 +84,14 @@ class Rotating(eqx.Module):
         """The height field in the lab when the surface has turned by `angle`."""
         return Turned(self.surface, angle)
 
+    def velocity(self, point: Array) -> Float[Array, "3"]:
+        """omega e_z x point: the velocity of the turning frame at `point` (or, given a rate,
+        that rate turned; only the horizontal part of `point` matters)."""
+        return self.omega * jnp.stack([-point[1], point[0], jnp.zeros_like(self.omega)])
+
     def motion(self, contact_rate: Float[Array, "2"], contact: Float[Array, "2"]) -> SurfaceMotion:
-        """U = omega e_z x p and dU/dt = omega e_z x dp/dt at the contact p (only p's
-        horizontal part matters)."""
-        zero = jnp.zeros_like(self.omega)
-
-        def turned(vector):
-            return self.omega * jnp.stack([-vector[1], vector[0], zero])
-
-        return SurfaceMotion(turned(contact), turned(contact_rate), self.omega)
+        """U = omega e_z x p and dU/dt = omega e_z x dp/dt at the contact p."""
+        return SurfaceMotion(self.velocity(contact), self.velocity(contact_rate), self.omega)
 
     def prepared(self) -> "Rotating":
         return Rotating(self.surface.prepared(), self.omega)
