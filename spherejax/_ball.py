@@ -249,7 +249,7 @@ class RollingBall(AbstractModel):
         return contact_stops(self) + BALL_VALIDITY_STOPS
 
     def natural_scales(self, y: Array) -> Float[Array, " d"]:
-        """Scales (L, L w, L, L w[, L w][, 1]): L the contact's distance from the origin (else
+        """Scales `(L, L w, L, L w[, L w][, 1])`: L the contact's distance from the origin (else
         the radius of curvature, else 1), w the largest of speed / L, the gravitational
         frequencies and a moving surface's rate; a surface's angle is in radians."""
         kappa = jnp.abs(self.principal_curvatures(y)[0])

@@ -189,7 +189,7 @@ def spin_of(model, y: Array) -> Scalar | None:
 
 
 def interleaved_field(model, y: Array, in_domain) -> Array:
-    """dy/dt for y = (q0, q0dot, q1, q1dot[, spin][, surface angle]); NaN where `in_domain` is
+    """dy/dt for y = `(q0, q0dot, q1, q1dot[, spin][, surface angle])`; NaN where `in_domain` is
     False."""
     q, qdot = model.coordinates(y)
     spin = spin_of(model, y)

@@ -1,5 +1,6 @@
 """What a newcomer's clone must hold: its own references, project files, prose, a working cache."""
 
+import ast
 import os
 import pathlib
 import re
@@ -41,6 +42,16 @@ def test_every_page_of_the_site_exists():
     for page in nav:  # a notebook's page is its executed copy, in build/notebooks
         assert (ROOT / ("" if page.startswith("notebooks/") else "docs") / page).exists(), page
     assert os.readlink(ROOT / "docs" / "notebooks") == "../build/notebooks"
+
+
+def test_docstrings_hold_no_markdown_reference_links():
+    """The API page renders docstrings as Markdown, where `[a][b]` is a cross-reference that
+    `mkdocs build --strict` refuses when b names nothing: optional entries go in code spans."""
+    for path in sorted((ROOT / "spherejax").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef):
+                prose = re.sub(r"`[^`]*`", "", ast.get_docstring(node) or "")
+                assert not re.search(r"\]\[", prose), (path.name, getattr(node, "name", ""))
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "notebooks").glob("*.ipynb")), ids=lambda p: p.stem)
