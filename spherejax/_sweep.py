@@ -144,7 +144,8 @@ def sweep(
       "drag.coeffs", "surface.z", ...) to one value per row of `y0s` (see `sweep_grid`).
     - `y0s`: (N, d) initial states in the order of `model.state_names`; `t0`, `t1`: the span.
     - `store`: a directory for a zarr store, written chunk by chunk; None keeps all in memory.
-    - `chunk_size`: rows per compiled solve (bounds memory); the store's chunking along rows.
+    - `chunk_size`: rows per compiled solve (bounds memory; a sweep of fewer rows solves only
+      its own); the store's chunking along rows.
     - `resume`: continue a store that holds this sweep (an error if it holds another);
       False overwrites it.
     - `progress`: a tqdm progress bar (rate and ETA) when standard error is a terminal.
@@ -197,7 +198,8 @@ def sweep(
 
     devices = np.array(jax.local_devices())
     sharding = NamedSharding(Mesh(devices, ("batch",)), PartitionSpec("batch"))
-    padded = math.ceil(chunk / devices.size) * devices.size
+    # A chunk never holds more rows than the sweep: a small sweep costs its rows, not chunk_size.
+    padded = math.ceil(min(chunk, size) / devices.size) * devices.size
     solve_args = (
         jnp.asarray(ts), jnp.asarray(t0, float), jnp.asarray(t1, float), options,
         bool(trajectories), events,

@@ -7,6 +7,7 @@ import subprocess
 import sys
 import textwrap
 
+import jax
 import numpy as np
 import pytest
 
@@ -216,6 +217,19 @@ def test_progress_bar_only_on_a_terminal(capsys, monkeypatch):
     assert "traj/s" in capsys.readouterr().err
     sj.sweep(model, y0s[:2], 1.0, progress=False)
     assert capsys.readouterr().err == ""
+
+
+def test_a_chunk_solves_no_more_lanes_than_the_sweep_has_rows(monkeypatch):
+    """A small sweep costs its own rows, not chunk_size (the padding fills the devices only)."""
+    model, y0s, _, _ = _setup()
+    lanes, solve = [], _sweep._sweep_chunk
+    monkeypatch.setattr(
+        _sweep, "_sweep_chunk", lambda m, p, y, *rest: lanes.append(len(y)) or solve(m, p, y, *rest)
+    )
+    devices = jax.local_device_count()
+    sj.sweep(model, y0s[:2], 1.0, progress=False)  # the default chunk_size is 1024
+    sj.sweep(model, y0s[:3], 1.0, chunk_size=2, progress=False)
+    assert lanes == [-(-2 // devices) * devices] * 3
 
 
 def test_phase_diagram_matches_the_analytic_separatrix():
