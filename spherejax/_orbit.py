@@ -17,8 +17,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._checks import concrete_values
 from ._routh import Reduction
-from ._types import Array, Scalar, State
+from ._types import Array, ArrayLike, Scalar, State
 
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(48)
 _NODES, _WEIGHTS = (_NODES + 1) / 2, _WEIGHTS / 2  # on [0, 1]
@@ -30,18 +31,33 @@ def start_state(model, rho0, rhodot0, phidot0=0.0) -> Array:
     return jnp.stack(parts + [jnp.zeros_like(rho0)] * (len(model.state_names) - 4))
 
 
-def checked(model, y0: Array) -> Array:
-    """y0, after checking that the model conserves energy and that y0 is a valid state."""
+@eqx.filter_jit
+def _valid_state(model, y0: Array) -> Array:
+    return model.valid_state(y0)
+
+
+def checked(model, y0: ArrayLike) -> Array:
+    """y0 as a float array, after checking that the model conserves energy and that y0 is a
+    valid state.
+
+    A concrete y0 is checked here, before any analysis compiles (a ValueError), so that the
+    compiled analysis holds no host callback and JAX's persistent cache keeps it; a traced y0
+    (under the caller's jit or vmap) carries the check into its computation instead.
+    """
     if model.drag is not None or model.rolling_resistance is not None:
         raise ValueError(
             "orbit analysis needs the frictionless model (E and L_z conserved); build the "
             "RollingSphere without drag and rolling_resistance, or integrate with sj.simulate."
         )
-    return eqx.error_if(
-        y0,
-        ~model.valid_state(y0),
-        "y0 must be finite, with rho > 0 inside the surface's domain.",
-    )
+    y0 = jnp.asarray(y0, dtype=float)
+    valid = _valid_state(model, y0)
+    message = "y0 must be finite, with rho > 0 inside the surface's domain."
+    concrete = concrete_values(valid)
+    if concrete is None:
+        return eqx.error_if(y0, ~valid, message)
+    if not concrete.all():
+        raise ValueError(message)
+    return y0
 
 
 class Orbit:

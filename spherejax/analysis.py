@@ -86,19 +86,21 @@ def effective_potential_criterion(model: RollingSphere, rho: ArrayLike) -> Array
     return jnp.vectorize(model.surface.slope)(jnp.asarray(rho, dtype=float)) ** 2
 
 
-@eqx.filter_jit
 def reduced_momentum_and_spin(model: RollingSphere, y0: ArrayLike, rho: ArrayLike) -> Array:
     """(rho^2 phidot, spin) where the marble's frictionless orbit through y0 passes rho (Routh's
     reduction; any rho beyond the inner edge, reached or not)."""
-    y0 = checked(model, jnp.asarray(y0, dtype=float))
     if model.rolling != "marble":
         raise ValueError("reduced_momentum_and_spin is for a RollingSphere with rolling='marble'.")
+    return _reduced_momentum_and_spin(model, checked(model, y0), rho)
+
+
+@eqx.filter_jit
+def _reduced_momentum_and_spin(model: RollingSphere, y0: Array, rho: ArrayLike) -> Array:
     reduction = Reduction.build(model, y0[0])
     at = lambda r: reduction.momentum_and_spin(r, y0[0] ** 2 * y0[3], y0[4])  # noqa: E731
     return jnp.vectorize(at, signature="()->(2)")(jnp.asarray(rho, dtype=float))
 
 
-@eqx.filter_jit
 def turning_points(model: RollingSphere, y0: ArrayLike) -> tuple[Array, Array]:
     """(rho_min, rho_max) of the frictionless orbit through y0, from E - V_eff = 0.
 
@@ -106,12 +108,16 @@ def turning_points(model: RollingSphere, y0: ArrayLike) -> tuple[Array, Array]:
     the surface's domain), rho_max is inf where it escapes (E above V_eff's barriers and its
     limit at infinity). A starting point with rhodot0 = 0 is itself a turning point.
     """
-    return turning_radii(Orbit(model, checked(model, jnp.asarray(y0, dtype=float))))
+    return _turning_points(model, checked(model, y0))
 
 
 @eqx.filter_jit
-def _motion(model: RollingSphere, y0: ArrayLike) -> Array:
-    y0 = checked(model, jnp.asarray(y0, dtype=float))
+def _turning_points(model: RollingSphere, y0: Array) -> tuple[Array, Array]:
+    return turning_radii(Orbit(model, y0))
+
+
+@eqx.filter_jit
+def _motion(model: RollingSphere, y0: Array) -> Array:
     orbit = Orbit(model, y0)
     rho_min, rho_max = turning_radii(orbit)
     path = RadialPath(orbit, rho_min, rho_max)
@@ -129,15 +135,18 @@ def classify(model: RollingSphere, y0: ArrayLike) -> Motion | Array:
 
     **Returns:** a `Motion` member for one concrete state; an array of codes under jit or vmap.
     """
-    code = _motion(model, y0)
+    code = _motion(model, checked(model, y0))
     concrete = concrete_values(code)
     return Motion(int(concrete)) if concrete is not None and concrete.ndim == 0 else code
 
 
-@eqx.filter_jit
 def _quadratures(model: RollingSphere, y0: ArrayLike) -> dict[str, Array]:
     """The radial period, apsidal angle and lift-off of the orbit through y0 (one compilation)."""
-    y0 = checked(model, jnp.asarray(y0, dtype=float))
+    return _checked_quadratures(model, checked(model, y0))
+
+
+@eqx.filter_jit
+def _checked_quadratures(model: RollingSphere, y0: Array) -> dict[str, Array]:
     orbit = Orbit(model, y0)
     rho_min, rho_max = turning_radii(orbit)
     bound = jnp.isfinite(rho_min) & jnp.isfinite(rho_max)
@@ -272,7 +281,6 @@ class Separatrices(NamedTuple):
     escape_uncertainty: Array
 
 
-@eqx.filter_jit
 def separatrices(model: RollingSphere, rho0: ArrayLike, rhodot0: ArrayLike = 0.0) -> Separatrices:
     """The separatrices for a start at (rho0, rhodot0), with the escape's uncertainty.
 
@@ -289,7 +297,12 @@ def separatrices(model: RollingSphere, rho0: ArrayLike, rhodot0: ArrayLike = 0.0
     """
     rho0 = jnp.asarray(rho0, dtype=float)
     rhodot0 = jnp.asarray(rhodot0, dtype=float)
-    checked(model, start_state(model, rho0, rhodot0))
+    rho0 = checked(model, start_state(model, rho0, rhodot0))[0]
+    return _separatrices(model, rho0, rhodot0)
+
+
+@eqx.filter_jit
+def _separatrices(model: RollingSphere, rho0: Array, rhodot0: Array) -> Separatrices:
     threshold = Thresholds(model, rho0, rhodot0)
     (_, inner), (_, outer) = threshold.barriers()
     fall = jnp.where(

@@ -1,6 +1,7 @@
 """Orbit analysis against accurate simulation (apocentre events), closed forms, separatrices."""
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -291,5 +292,27 @@ def test_analysis_refuses_dissipative_models_and_invalid_states():
     with pytest.raises(ValueError, match="frictionless model"):
         analysis.critical_phidot(drag.model, 1.0)
     six = sj.cases.special_case(6)
+    inside = jnp.array([0.05, 0.0, 0.0, 0.2])  # rho below surface 6's inner edge
+    with pytest.raises(ValueError, match="inside the surface.s domain"):
+        analysis.classify(six.model, inside)  # concrete: refused before anything compiles
+    traced = eqx.filter_jit(lambda y: analysis.turning_points(six.model, y))
     with pytest.raises(eqx.EquinoxRuntimeError, match="inside the surface.s domain"):
-        analysis.classify(six.model, jnp.array([0.05, 0.0, 0.0, 0.2]))
+        traced(inside)  # traced: refused when the compiled function runs
+
+
+def test_the_compiled_analysis_holds_no_host_callback():
+    """A concrete y0 is checked before the analysis compiles, so that its compiled functions hold
+    no host callback (JAX's persistent cache keeps none that do); under the caller's jit the
+    check is part of the computation."""
+    six = sj.cases.special_case(6)
+    y0 = jnp.asarray(six.y0)
+    compiled = (
+        (analysis._turning_points, (six.model, y0)),
+        (analysis._motion, (six.model, y0)),
+        (analysis._checked_quadratures, (six.model, y0)),
+        (analysis._separatrices, (six.model, y0[0], y0[1])),
+    )
+    for function, args in compiled:
+        assert "callback" not in function.lower(*args).as_text()
+    traced = jax.jit(lambda y: analysis.turning_points(six.model, y)).lower(y0).as_text()
+    assert "callback" in traced
