@@ -35,6 +35,9 @@ from ._watch import GuardedSolver, StopWatch
 DEFAULT_MAX_STEPS = 1_000_000
 DTMIN_FRACTION = 1e-13
 """dtmin as a fraction of t1 - t0: a step this small means the solution is no longer finite."""
+FIRST_STEP = 0.01
+"""The first step's size. It is what diffrax itself chooses here: it wraps the term before its
+initial step selection (Hairer's), which then falls back to 0.01 whatever the time scale."""
 EVENT_TIME_RTOL = 8
 """An event time is located to EVENT_TIME_RTOL machine epsilons of |t| and of t1 - t0."""
 
@@ -151,21 +154,141 @@ def _status_from_result(result: diffrax.RESULTS, stop_status: Array) -> Array:
     return jnp.where(result == results.event_occurred, stop_status, status)
 
 
-def _diffeqsolve(field, u0, watch, saveat, controller, t0, t1, options: SolveOptions):
-    return diffrax.diffeqsolve(
-        diffrax.ODETerm(field),
-        GuardedSolver(diffrax.Dopri8(scan_kind=stage_loop(options.adjoint))),
-        t0,
-        t1,
-        dt0=None,
-        y0=u0,
-        args=watch,
-        saveat=saveat,
-        stepsize_controller=controller,
-        max_steps=options.max_steps,
-        throw=False,
-        event=watch.event(EVENT_TIME_RTOL * float(jnp.finfo(u0.dtype).eps), t1 - t0),
-        adjoint=options.adjoint,
+class ResumablePID(diffrax.AbstractAdaptiveStepSizeController):
+    """diffrax's `PIDController`, whose state also holds the step it proposes next.
+
+    diffrax returns the controller's state but not the next step size, and both are needed to
+    continue a solve exactly where it stopped: with them, a solve cut into rounds of a few steps
+    takes the same steps as one solve (`SolveSetup.solve(..., resumed=...)`).
+    """
+
+    pid: diffrax.PIDController
+
+    @property
+    def rtol(self):
+        return self.pid.rtol
+
+    @property
+    def atol(self):
+        return self.pid.atol
+
+    @property
+    def norm(self):
+        return self.pid.norm
+
+    def wrap(self, direction):
+        return ResumablePID(self.pid.wrap(direction))
+
+    def init(self, terms, t0, t1, y0, dt0, args, func, error_order):
+        tnext, state = self.pid.init(terms, t0, t1, y0, dt0, args, func, error_order)
+        return tnext, (state, tnext - t0)
+
+    def adapt_step_size(self, t0, t1, y0, y1_candidate, args, y_error, error_order, state):
+        keep, next_t0, next_t1, made_jump, pid_state, result = self.pid.adapt_step_size(
+            t0, t1, y0, y1_candidate, args, y_error, error_order, state[0]
+        )
+        return keep, next_t0, next_t1, made_jump, (pid_state, next_t1 - next_t0), result
+
+
+class SolveSetup:
+    """What one element's solve is made of: the prepared model, the natural scales of its state,
+    its stops and their `StopWatch`, the dimensionless vector field and the step-size controller.
+
+    `simulate` solves it in one go (`_solve_one`); a sweep continues it in rounds of a few steps
+    (`_lanes`), which is why the controller keeps its next step in its state (`ResumablePID`).
+    """
+
+    def __init__(self, model, y0, t0, t1, options: SolveOptions, events: tuple[Event, ...]):
+        self.model = model.prepared()
+        self.scales = self.model.natural_scales(y0)
+        self.stops = all_stops(self.model, events)
+        self.t0, self.t1, self.y0, self.options = t0, t1, y0, options
+        self.u0 = y0 / self.scales
+        self.watch = StopWatch(self.model, self.scales, t0, self.u0, self.stops)
+        self.terms = diffrax.ODETerm(self._field)
+        self.solver = GuardedSolver(diffrax.Dopri8(scan_kind=stage_loop(options.adjoint)))
+        pid = diffrax.PIDController(
+            rtol=options.rtol, atol=options.atol, dtmin=DTMIN_FRACTION * (t1 - t0),
+            force_dtmin=False,
+        )  # fmt: skip
+        self.controller = ResumablePID(pid)
+
+    def _field(self, t, u, args):
+        return self.model.vector_field(t, u * self.scales) / self.scales
+
+    def start(self):
+        """The solver's and the controller's states at t0, as diffrax's own start makes them:
+        with a first step of FIRST_STEP."""
+        args = (self.terms, self.t0, self.t1, self.u0, FIRST_STEP, self.watch)
+        tnext, controller_state = self.controller.init(
+            *args, self.solver.func, self.solver.error_order(self.terms)
+        )
+        tnext = jnp.minimum(tnext, self.t1)
+        return self.solver.init(self.terms, self.t0, tnext, self.u0, self.watch), controller_state
+
+    def solve(self, saveat, t_start, u_start, max_steps: int, resumed=None):
+        """diffrax's solve from (t_start, u_start) to t1. `resumed` = (the solver's state, the
+        controller's state), `start()`'s or where an earlier solve stopped, continues it exactly
+        (the same steps as one solve), but cannot be differentiated (diffrax forbids it): None
+        starts afresh, as `simulate` does."""
+        resume = {}
+        if resumed is not None:
+            solver_state, controller_state = resumed
+            resume = dict(solver_state=solver_state, controller_state=controller_state,
+                          made_jump=False, dt0=controller_state[1])  # fmt: skip
+        event_rtol = EVENT_TIME_RTOL * float(jnp.finfo(u_start.dtype).eps)
+        with _checked_by_us():
+            return diffrax.diffeqsolve(
+                self.terms, self.solver, t_start, self.t1, dt0=resume.pop("dt0", FIRST_STEP),
+                y0=u_start, args=self.watch, saveat=saveat,
+                stepsize_controller=self.controller, max_steps=max_steps, throw=False,
+                event=self.watch.event(event_rtol, self.t1 - self.t0),
+                adjoint=self.options.adjoint, **resume,
+            )  # fmt: skip
+
+    def finish(self, ts, result, t_end, u_end, samples_u, steps):
+        """The element's (samples, status, t_end, num_steps, y_end, stop_index) from where its
+        solve ended: `result` diffrax's, `(t_end, u_end)` the event's root or the last accepted
+        step, `samples_u` the dimensionless samples at `ts`."""
+        scales, stops, model, t0 = self.scales, self.stops, self.model, self.t0
+        stopped = result == diffrax.RESULTS.event_occurred
+        stop_index = jnp.where(stopped, self.watch.which(t_end, u_end), -1)
+        status = _status_from_result(result, jnp.asarray([s.status for s in stops])[stop_index])
+        # Overflowing inputs can make diffrax's first step, and so its time, NaN: nothing was
+        # reached.
+        finite_time = jnp.isfinite(t_end)
+        t_end = jnp.where(finite_time, t_end, t0)
+        y_end = u_end * scales
+        reached = ts <= t_end
+        samples = jnp.where(reached[:, None], samples_u * scales, jnp.nan)
+        # diffrax leaves a sample at t0 unwritten (inf) when no step is ever accepted.
+        samples = jnp.where((ts == t0)[:, None], self.y0, samples)
+        finite = jnp.all(jnp.isfinite(samples) | ~reached[:, None]) & jnp.all(jnp.isfinite(y_end))
+        finite = finite & finite_time
+        status = jnp.where(finite, status, Status.NONFINITE)
+        # A step size that collapses right at a stop's zero has reached that stop: the domain's
+        # edge (every step beyond it met the undefined surface) or a ball's radius of curvature
+        # (the contact point's speed diverges like the inverse square root of the time left).
+        collapses = (
+            (DOMAIN_EDGE_STOP, jnp.abs, EDGE_TOLERANCE * scales[0]),
+            (FIT_STOP, lambda margin: margin, FIT_TOLERANCE),
+        )
+        for stop, size, tolerance in collapses:
+            if stop in stops:
+                margin = size(stop.condition(t_end, y_end, model))
+                near = (status == Status.NONFINITE) & finite & (margin <= tolerance)
+                status = jnp.where(near, stop.status, status)
+                stop_index = jnp.where(near, stops.index(stop), stop_index)
+        return samples, status, t_end, steps, y_end, stop_index
+
+
+def solve_end(sol):
+    """Where a solve ended: an event's time and state come from its root find, any other end
+    from the last accepted step (see GuardedSolver)."""
+    stopped = sol.result == diffrax.RESULTS.event_occurred
+    _, t_accepted, u_accepted = sol.solver_state
+    return jnp.where(stopped, sol.ts[1][0], t_accepted), jnp.where(
+        stopped, sol.ys[1][0], u_accepted
     )
 
 
@@ -178,55 +301,13 @@ def _solve_one(
     options: SolveOptions,
     events: tuple[Event, ...],
 ):
-    model = model.prepared()
-    scales = model.natural_scales(y0)
-    stops = all_stops(model, events)
-    watch = StopWatch(model, scales, t0, y0 / scales, stops)
-
-    def field(t, u, args):
-        return model.vector_field(t, u * scales) / scales
-
-    controller = diffrax.PIDController(
-        rtol=options.rtol, atol=options.atol, dtmin=DTMIN_FRACTION * (t1 - t0), force_dtmin=False
-    )
+    setup = SolveSetup(model, y0, t0, t1, options, events)
     saveat = diffrax.SaveAt(
         subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)], solver_state=True
     )
-    with _checked_by_us():
-        sol = _diffeqsolve(field, y0 / scales, watch, saveat, controller, t0, t1, options)
-    # An event's time and state come from its root find, any other end from the last accepted
-    # step (see GuardedSolver).
-    stopped = sol.result == diffrax.RESULTS.event_occurred
-    _, t_accepted, u_accepted = sol.solver_state
-    t_end = jnp.where(stopped, sol.ts[1][0], t_accepted)
-    u_end = jnp.where(stopped, sol.ys[1][0], u_accepted)
-    stop_index = jnp.where(stopped, watch.which(t_end, u_end), -1)
-    status = _status_from_result(sol.result, jnp.asarray([s.status for s in stops])[stop_index])
-    # Overflowing inputs can make diffrax's first step, and so its time, NaN: nothing was reached.
-    finite_time = jnp.isfinite(t_end)
-    t_end = jnp.where(finite_time, t_end, t0)
-    y_end = u_end * scales
-    reached = ts <= t_end
-    samples = jnp.where(reached[:, None], sol.ys[0] * scales, jnp.nan)
-    # diffrax leaves a sample at t0 unwritten (inf) when no step is ever accepted.
-    samples = jnp.where((ts == t0)[:, None], y0, samples)
-    finite = jnp.all(jnp.isfinite(samples) | ~reached[:, None]) & jnp.all(jnp.isfinite(y_end))
-    finite = finite & finite_time
-    status = jnp.where(finite, status, Status.NONFINITE)
-    # A step size that collapses right at a stop's zero has reached that stop: the domain's
-    # edge (every step beyond it met the undefined surface) or a ball's radius of curvature
-    # (the contact point's speed diverges like the inverse square root of the time left).
-    collapses = (
-        (DOMAIN_EDGE_STOP, jnp.abs, EDGE_TOLERANCE * scales[0]),
-        (FIT_STOP, lambda margin: margin, FIT_TOLERANCE),
-    )
-    for stop, size, tolerance in collapses:
-        if stop in stops:
-            margin = size(stop.condition(t_end, y_end, model))
-            near = (status == Status.NONFINITE) & finite & (margin <= tolerance)
-            status = jnp.where(near, stop.status, status)
-            stop_index = jnp.where(near, stops.index(stop), stop_index)
-    return samples, status, t_end, sol.stats["num_steps"], y_end, stop_index
+    sol = setup.solve(saveat, t0, setup.u0, options.max_steps)
+    t_end, u_end = solve_end(sol)
+    return setup.finish(ts, sol.result, t_end, u_end, sol.ys[0], sol.stats["num_steps"])
 
 
 @eqx.filter_jit
@@ -254,7 +335,16 @@ def solve_batch(model, params, y0s, initial, initial_index, ts, t0, t1, options,
         m = with_parameters(model, p)
         return _solve_one(m, y, ts, t0, t1, options, events)
 
-    samples, status, t_end, steps, y_end, stop_index = jax.vmap(solve)(safe_params, safe)
+    return with_initial_statuses(
+        jax.vmap(solve)(safe_params, safe), initial, initial_index, y0s, ts, t0
+    )
+
+
+def with_initial_statuses(solved, initial, initial_index, y0s, ts, t0):
+    """A batch's outputs, `solved` where the element started and its initial status (stopped
+    at t0) where it did not."""
+    samples, status, t_end, steps, y_end, stop_index = solved
+    starts = initial == Status.SUCCESS
     # A stop at t0 keeps the sample at t0 (a lift-off there is physics); invalid input keeps none.
     kept = (ts <= t0)[None, :, None] & (initial != Status.INVALID_INPUT)[:, None, None]
     at_start = jnp.where(kept, y0s[:, None, :], jnp.nan)

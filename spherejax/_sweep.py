@@ -1,8 +1,9 @@
 """sweep(): many solves in chunks, sharded over every JAX device, persisted to zarr, resumable.
 
-Each chunk is one compiled batched solve whose batch axis is split over a mesh of all devices
-(`jax.sharding`: every core of a CPU set up with `--xla_force_host_platform_device_count`, all
-GPUs, or all hosts after `jax.distributed.initialize`). A chunk's summaries are written to the
+Each chunk is one compiled solve whose rows are split over a mesh of all devices (every core of
+a CPU set up with `--xla_force_host_platform_device_count`, all GPUs, or all hosts after
+`jax.distributed.initialize`); each device runs its own loop over its rows (`jax.shard_map`),
+keeping its lanes full by refilling them as rows end (`_lanes.solve_lanes`). A chunk's summaries are written to the
 store as whole zarr chunks and only then marked done, so a sweep killed at any moment resumes by
 recomputing exactly the chunks not yet marked.
 """
@@ -22,8 +23,9 @@ from tqdm.auto import tqdm
 from ._abstract_model import AbstractModel
 from ._events import Event
 from ._fingerprint import fingerprint
+from ._lanes import solve_lanes
 from ._params import check_parameters, get_parameter, with_parameters
-from ._solve import DEFAULT_MAX_STEPS, SolveOptions, initial_statuses, solve_batch
+from ._solve import DEFAULT_MAX_STEPS, SolveOptions, initial_statuses, with_initial_statuses
 from ._status import Status
 from ._sweep_store import SweepResult, SweepStore
 from ._types import STATE_NAMES, ArrayLike
@@ -64,13 +66,19 @@ def sweep_grid(
     return y0s, params
 
 
-@eqx.filter_jit
-def _sweep_chunk(model, params, y0s, ts, t0, t1, options, trajectories, events):
-    """The summaries of one chunk (the model's own, `AbstractModel.summaries`, after status,
-    t_end, final and num_steps), and its samples as "ys" only when `trajectories`."""
+LANES = 64
+"""Lanes per device (`_lanes.solve_lanes`): the rows each device advances at once."""
+
+
+def _summarised_rows(model, params, y0s, ts, t0, t1, options, trajectories, events):
+    """The summaries of some rows (the model's own, `AbstractModel.summaries`, after status,
+    t_end, final and num_steps), and their samples as "ys" only when `trajectories`."""
     initial, index = initial_statuses(model, params, y0s)
-    samples, status, t_end, steps, y_end, _ = solve_batch(
-        model, params, y0s, initial, index, ts, t0, t1, options, events
+    starts = initial == Status.SUCCESS
+    lanes = min(LANES, y0s.shape[0])
+    solved = solve_lanes(model, params, y0s, starts, ts, t0, t1, options, events, lanes)
+    samples, status, t_end, steps, y_end, _ = with_initial_statuses(
+        solved, initial, index, y0s, ts, t0
     )
 
     def summarise(p, y0, states, end):
@@ -85,6 +93,23 @@ def _sweep_chunk(model, params, y0s, ts, t0, t1, options, trajectories, events):
     }
     out |= jax.vmap(summarise)(params, y0s, samples, y_end)
     return dict(out, ys=samples) if trajectories else out
+
+
+@eqx.filter_jit
+def _sweep_chunk(model, params, y0s, ts, t0, t1, options, trajectories, events, mesh):
+    """`_summarised_rows` of one chunk, each device solving its own rows in its own loop
+    (`jax.shard_map`), so that no device waits on another's slowest row."""
+    shared, static = eqx.partition((model, ts, t0, t1, options), eqx.is_array)
+
+    def on_device(shared, params, y0s):
+        model, ts, t0, t1, options = eqx.combine(shared, static)
+        return _summarised_rows(model, params, y0s, ts, t0, t1, options, trajectories, events)
+
+    batch = PartitionSpec("batch")
+    return jax.shard_map(
+        on_device, mesh=mesh, in_specs=(PartitionSpec(), batch, batch), out_specs=batch,
+        check_vma=False,
+    )(shared, params, y0s)  # fmt: skip
 
 
 def _check_inputs(model, y0s, params) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -115,7 +140,7 @@ def _run_chunk(model, y0s, params, rows, padded, sharding, solve_args) -> dict[s
     count = rows.stop - rows.start
     index = np.r_[np.arange(rows.start, rows.stop), np.full(padded - count, rows.start)]
     inputs = jax.device_put([y0s[index], {path: v[index] for path, v in params.items()}], sharding)
-    out = _sweep_chunk(model, inputs[1], inputs[0], *solve_args)
+    out = _sweep_chunk(model, inputs[1], inputs[0], *solve_args, sharding.mesh)
     return {name: np.asarray(value)[:count] for name, value in out.items()}
 
 

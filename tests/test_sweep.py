@@ -88,7 +88,42 @@ def test_each_row_matches_its_own_simulate(reference):
         assert reference.energy_drift[i] < 1e-9
         scale = abs(traj.kinetic_energy[0]) + abs(traj.potential_energy[0])
         expected = np.max(np.abs(energy - energy[0])) / scale
-        np.testing.assert_allclose(reference.energy_drift[i], expected, rtol=1e-6)
+        # A difference of two energies of the order of the scale: rounding is ~1e-14 of it.
+        np.testing.assert_allclose(reference.energy_drift[i], expected, rtol=1e-6, atol=1e-13)
+
+
+def test_refilled_lanes_give_each_row_its_own_simulate_on_a_heterogeneous_map():
+    """Rows of special case 6's surface that stay bound, fall in, lift off, escape (a user
+    event at rho = 2.5), run out of steps or are invalid, solved 3 lanes per device in rounds:
+    each row has simulate's status, steps and end to 1e-12 of its scale."""
+    case = sj.cases.special_case(6)
+    y0s, _ = sj.sweep_grid(
+        [0.3, 0.0, 0.0, 0.05], {"rho": [0.3, 0.9, 1.6], "phidot": [0.05, 0.3, 0.7, 1.2]}
+    )
+    y0s = np.vstack([y0s, [[-1.0, 0.0, 0.0, 0.1]]])
+
+    def escapes(t, y, model):
+        return 2.5 - y[0]
+
+    options = dict(max_steps=128, events=[escapes])
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(_sweep, "LANES", 3)
+        result = sj.sweep(case.model, y0s, 60.0, progress=False, num_points=51, **options)
+    traj = sj.simulate(case.model, y0s, 60.0, num_points=51, **options)
+    expected = np.asarray(traj.status)
+    assert {int(s) for s in expected} == {
+        Status.SUCCESS, Status.LIFTOFF, Status.SINGULAR, Status.MAX_STEPS, Status.EVENT,
+        Status.INVALID_INPUT,
+    }  # fmt: skip
+    np.testing.assert_array_equal(result.status, expected)
+    np.testing.assert_array_equal(result.num_steps, np.asarray(traj.num_steps))
+    scales = np.stack([np.asarray(case.model.natural_scales(y)) for y in np.abs(y0s)])
+    np.testing.assert_allclose(result.final / scales, np.asarray(traj.y_end) / scales, atol=1e-12)
+    np.testing.assert_allclose(result.t_end, np.asarray(traj.t_end), rtol=1e-12)
+    rho = np.asarray(traj.rho)
+    np.testing.assert_allclose(
+        result.rho_max, np.nanmax(np.vstack([rho.T, traj.y_end[:, 0]]), 0), rtol=1e-12
+    )
 
 
 def test_drag_makes_the_energy_change_the_energy_dissipated():
