@@ -43,6 +43,7 @@ nav:
       - Contact forces and statuses: contact-forces.md
       - Orbit analysis: orbit-analysis.md
       - Inverse design: inverse-design.md
+  - Sweeps at scale: clusters.md
   - Paper audit: paper-audit.md
   - API reference: api.md
   - Notebooks:

@@ -11,6 +11,7 @@ In one run it measures:
 - the oracle: the same rows sorted by their true step count and solved as plain vmapped batches
   of `--oracle-batch` rows (`sj.simulate`, sharded over the devices), the best a sweep without
   refilling could do;
+- the same sweep on one device (a child process: the device count is fixed at start-up).
 Prints JSON.
 
     python benchmarks/phase_map.py [--rho 32] [--phidot 64] [--repeats 3]
@@ -18,20 +19,14 @@ Prints JSON.
 
 import argparse
 import json
-import statistics
+import os
+import subprocess
+import sys
 import time
 
+from timing import median_time
+
 from spherejax import runtime
-
-
-def _median_time(fn, repeats: int) -> float:
-    fn()  # compile
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def scipy_loop(surface, k: float, g: float, y0s, t1: float, rtol: float, atol: float):
@@ -79,7 +74,11 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--scipy-sample", type=int, default=200)
     parser.add_argument("--oracle-batch", type=int, default=256)
+    parser.add_argument("--devices", type=int, default=None, help="host devices (default: cores)")
+    parser.add_argument("--child", action="store_true", help="time the sweep only")
     args = parser.parse_args()
+    if args.devices:
+        os.environ["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={args.devices}"
     runtime.use_every_core()
     import jax
 
@@ -100,7 +99,28 @@ def main() -> None:
     def run_sweep():
         results.append(sj.sweep(model, y0s, args.t1, rtol=rtol, atol=atol, progress=False))
 
-    sweep_s = _median_time(run_sweep, args.repeats)
+    sweep_s = median_time(run_sweep, args.repeats)
+    if args.child:
+        print(json.dumps({"devices": jax.device_count(), "sweep_s": sweep_s}))
+        return
+    child = [
+        sys.executable,
+        __file__,
+        "--child",
+        "--devices",
+        "1",
+        "--rho",
+        str(args.rho),
+        "--phidot",
+        str(args.phidot),
+        "--t1",
+        str(args.t1),
+        "--repeats",
+        str(args.repeats),
+    ]
+    one_device = json.loads(
+        subprocess.run(child, capture_output=True, text=True, check=True).stdout
+    )
     result = results[-1]
     steps = result.num_steps
 
@@ -117,7 +137,7 @@ def main() -> None:
             traj = sj.simulate(model, ys, args.t1, num_points=201, rtol=rtol, atol=atol)
             jax.block_until_ready(traj.y_end)
 
-    oracle_s = _median_time(run_oracle, args.repeats)
+    oracle_s = median_time(run_oracle, args.repeats)
 
     rng = np.random.default_rng(0)
     sample = rng.choice(len(y0s), min(args.scipy_sample, len(y0s)), replace=False)
@@ -134,6 +154,8 @@ def main() -> None:
         "scipy_per_row_ms": 1e3 * scipy_per_row,
         "speedup_vs_scipy": scipy_per_row * len(y0s) / sweep_s,
         "scipy_status_agreement": float(np.mean(scipy_status == np.asarray(result.status)[sample])),
+        "one_device_s": one_device["sweep_s"],
+        "devices_speedup": one_device["sweep_s"] / sweep_s,
         "oracle_s": oracle_s,
         "sweep_over_oracle": sweep_s / oracle_s,
         "lanes_per_device": min(_sweep.LANES, len(y0s) // jax.device_count()),

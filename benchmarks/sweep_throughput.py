@@ -23,11 +23,12 @@ import math
 import os
 import platform
 import resource
-import statistics
 import subprocess
 import sys
 import tempfile
 import time
+
+from timing import median_time
 
 from spherejax import runtime
 
@@ -44,19 +45,11 @@ def _initial_conditions(n: int, seed: int = 0):
     return case.model, np.asarray(case.y0) * (1 + 0.05 * rng.uniform(-1, 1, (n, 4)))
 
 
-def _median_time(fn, repeats: int) -> float:
-    fn()  # compile
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
-
-
 def time_sweep(n: int, t1: float, repeats: int, store: str | None = None) -> dict:
-    """Median wall time of sj.sweep on this process's devices."""
+    """Median wall time of sj.sweep on this process's devices (with a store, its result is
+    read lazily, as a sweep of millions of rows would be)."""
     import jax
+    import numpy as np
 
     import spherejax as sj
 
@@ -64,17 +57,20 @@ def time_sweep(n: int, t1: float, repeats: int, store: str | None = None) -> dic
     results = []
 
     def run():
-        results.append(sj.sweep(model, y0s, t1, store=store, resume=False, progress=False))
+        results.append(
+            sj.sweep(model, y0s, t1, store=store, resume=False, progress=False, lazy=bool(store))
+        )
 
-    seconds = _median_time(run, repeats)
+    seconds = median_time(run, repeats)
     result = results[-1]
+    steps = np.asarray(result.num_steps)
     return {
         "devices": jax.device_count(),
         "seconds": seconds,
         "per_trajectory_s": seconds / n,
         "statuses": result.counts(),
-        "mean_steps": float(result.num_steps.mean()),
-        "max_steps": int(result.num_steps.max()),
+        "mean_steps": float(steps.mean()),
+        "max_steps": int(steps.max()),
         "result": result,
     }
 
@@ -131,7 +127,7 @@ def time_bare_bound(model, y0s, evaluations: int, repeats: int) -> float:
         # A tiny Euler update keeps each evaluation dependent on the last (nothing hoisted).
         return jax.lax.fori_loop(0, evaluations, lambda i, y: y + 1e-9 * field(y), ys)
 
-    return _median_time(lambda: jax.block_until_ready(loop(model, ys)), repeats)
+    return median_time(lambda: jax.block_until_ready(loop(model, ys)), repeats)
 
 
 def scaling_point(size: int, t1: float) -> dict:

@@ -3,14 +3,15 @@
 Each chunk is one compiled solve whose rows are split over a mesh of all devices (every core of
 a CPU set up with `--xla_force_host_platform_device_count`, all GPUs, or all hosts after
 `jax.distributed.initialize`); each device runs its own loop over its rows (`jax.shard_map`),
-keeping its lanes full by refilling them as rows end (`_lanes.solve_lanes`). A chunk's summaries are written to the
-store as whole zarr chunks and only then marked done, so a sweep killed at any moment resumes by
-recomputing exactly the chunks not yet marked.
+keeping its lanes full by refilling them as rows end (`_lanes.solve_lanes`). A chunk's summaries
+are written to the store as whole zarr chunks and only then marked done, so a sweep killed at any
+moment resumes by recomputing exactly the chunks not yet marked.
 """
 
 import math
 import sys
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 
 import equinox as eqx
 import jax
@@ -135,7 +136,30 @@ def _check_inputs(model, y0s, params) -> tuple[np.ndarray, dict[str, np.ndarray]
     return y0s, checked
 
 
-def _run_chunk(model, y0s, params, rows, padded, sharding, solve_args) -> dict[str, np.ndarray]:
+def solve_arguments(settings: dict, events: tuple[Event, ...]) -> tuple:
+    """The solve arguments of `_sweep_chunk` after the rows: from a sweep's settings (t0, t1,
+    num_points, rtol, atol, max_steps, trajectories) and its events."""
+    t0, t1 = settings["t0"], settings["t1"]
+    ts = np.linspace(t0, t1, settings["num_points"])
+    options = SolveOptions(settings["rtol"], settings["atol"], settings["max_steps"])
+    trajectories = settings["trajectories"]
+    return (
+        jnp.asarray(ts),
+        jnp.asarray(t0, float),
+        jnp.asarray(t1, float),
+        options,
+        trajectories,
+        events,
+    )
+
+
+def padded_rows(size: int, chunk: int, devices: int) -> int:
+    """The rows a chunk is compiled for: `chunk`, never more than the sweep's `size` (a small
+    sweep costs its rows), rounded up to a multiple of the devices."""
+    return math.ceil(min(chunk, size) / devices) * devices
+
+
+def run_chunk(model, y0s, params, rows, padded, sharding, solve_args) -> dict[str, np.ndarray]:
     """Solve rows of the sweep, padded to `padded` rows (copies of the first) for one compile."""
     count = rows.stop - rows.start
     index = np.r_[np.arange(rows.start, rows.stop), np.full(padded - count, rows.start)]
@@ -161,6 +185,8 @@ def sweep(
     atol: float = 1e-12,
     max_steps: int = DEFAULT_MAX_STEPS,
     events: Sequence[Event] = (),
+    lazy: bool = False,
+    client=None,
 ) -> SweepResult:
     """Solve many initial states (and model parameters) and summarise each trajectory.
 
@@ -179,6 +205,10 @@ def sweep(
       the energy change) are taken over them and the end state. `rtol`, `atol`, `max_steps`,
       `events` (functions (t, y, model) whose down-crossing of zero stops a row with status
       EVENT, such as leaving a region): as in `simulate`.
+    - `lazy`: with a `store`, return its fields as zarr arrays read on demand
+      (`SweepResult.load(store, lazy=True)`), so that memory stays flat for millions of rows.
+    - `client`: a `dask.distributed.Client`: the chunks become tasks of its cluster, each worker
+      writing its own rows into the `store` (needed); a chunk lost with its worker is run again.
 
     **Returns:** a `SweepResult`. Rows of invalid input get INVALID_INPUT; invalid parameter
     values raise ValueError before any solve.
@@ -187,15 +217,21 @@ def sweep(
     events = tuple(events)
     if not all(callable(event) for event in events):
         raise ValueError("events must be functions (t, y, model) -> scalar.")
-    options = SolveOptions(rtol, atol, max_steps)
     if int(chunk_size) < 1 or int(num_points) < 2 or not (np.isfinite(t1 - t0) and t1 > t0):
         raise ValueError("sweep needs chunk_size >= 1, num_points >= 2 and finite t1 > t0.")
-    ts = np.linspace(t0, t1, int(num_points))
+    if lazy and store is None:
+        raise ValueError("lazy=True reads the result from its store: give a store.")
+    if client is not None and store is None:
+        raise ValueError(
+            "a sweep on a Dask cluster needs a store: its workers write their rows there."
+        )
     settings = dict(
         t0=float(t0), t1=float(t1), rtol=rtol, atol=atol, max_steps=int(max_steps),
         num_points=int(num_points), chunk_size=int(chunk_size), trajectories=bool(trajectories),
         format=FORMAT_VERSION,
     )  # fmt: skip
+    solve_args = solve_arguments(settings, events)
+    ts = np.asarray(solve_args[0])
     size, chunk = len(y0s), int(chunk_size)
     processes, rank = jax.process_count(), jax.process_index()
     writer = None
@@ -223,32 +259,33 @@ def sweep(
 
     devices = np.array(jax.local_devices())
     sharding = NamedSharding(Mesh(devices, ("batch",)), PartitionSpec("batch"))
-    # A chunk never holds more rows than the sweep: a small sweep costs its rows, not chunk_size.
-    padded = math.ceil(min(chunk, size) / devices.size) * devices.size
-    solve_args = (
-        jnp.asarray(ts), jnp.asarray(t0, float), jnp.asarray(t1, float), options,
-        bool(trajectories), events,
-    )  # fmt: skip
+    padded = padded_rows(size, chunk, devices.size)
     row_counts = [min(size, (i + 1) * chunk) - i * chunk for i in range(done.size)]
     bar = tqdm(
         total=sum(row_counts[i] for i in mine), unit="traj", dynamic_ncols=True,
         desc="sweep" if processes == 1 else f"sweep (process {rank} of {processes})",
         disable=not (progress and rank == 0 and sys.stderr.isatty()),
     )  # fmt: skip
+    chunks = [(int(i), slice(i * chunk, i * chunk + row_counts[i])) for i in mine]
     with bar:
-        for i in (int(i) for i in mine):
-            rows = slice(i * chunk, i * chunk + row_counts[i])
-            out = _run_chunk(model, y0s, params, rows, padded, sharding, solve_args)
-            if writer is None:
-                for name, value in out.items():
-                    fields[name][rows] = value
-            else:
-                writer.write(i, rows, out)
-            bar.update(row_counts[i])
+        if client is not None:
+            from ._sweep_dask import run_on_cluster
+
+            path = Path(store).resolve()
+            run_on_cluster(client, path, model, y0s, params, settings, events, chunks, bar)
+        else:
+            for i, rows in chunks:
+                out = run_chunk(model, y0s, params, rows, padded, sharding, solve_args)
+                if writer is None:
+                    for name, value in out.items():
+                        fields[name][rows] = value
+                else:
+                    writer.write(i, rows, out)
+                bar.update(row_counts[i])
     if processes > 1:
         multihost_utils.sync_global_devices("spherejax sweep written")
     if writer is not None:
-        return SweepResult.load(store)
+        return SweepResult.load(store, lazy=lazy)
     ys = fields.pop("ys", None)
     base = {name: fields.pop(name) for name in ("status", "t_end", "final", "num_steps")}
     t = ts if trajectories else None

@@ -33,7 +33,8 @@ SOLVE_FIELDS = {
 
 @dataclasses.dataclass(frozen=True)
 class SweepResult:
-    """The summaries of a sweep, one row per initial state (NumPy arrays, the model's order).
+    """The summaries of a sweep, one row per initial state (NumPy arrays, the model's order;
+    zarr arrays from `load(store, lazy=True)`).
 
     **Fields:** `y0` (N, d) and `params` (path -> (N, ...)) are the inputs; `status` (sj.Status
     codes), `t_end` (time reached), `final` (N, d) (state at t_end), `num_steps`; `summaries`,
@@ -61,7 +62,7 @@ class SweepResult:
         raise AttributeError(f"a SweepResult has no {name!r}; its summaries are {list(summaries)}.")
 
     def __len__(self) -> int:
-        return len(self.status)
+        return self.status.shape[0]
 
     def counts(self) -> dict[str, int]:
         """How many rows ended with each status, by name (statuses that occur only)."""
@@ -81,8 +82,13 @@ class SweepResult:
         return {str(label): int(n) for label, n in zip(labels, counts, strict=True)}
 
     @classmethod
-    def load(cls, store: str | os.PathLike) -> "SweepResult":
-        """Read a finished sweep back from its store (a ValueError if it is unfinished)."""
+    def load(cls, store: str | os.PathLike, *, lazy: bool = False) -> "SweepResult":
+        """Read a finished sweep back from its store (a ValueError if it is unfinished).
+
+        `lazy=True` leaves every field in the store as a read-only zarr array: indexing one
+        (`result.status[:1000]`, `np.asarray(result.rho_min)`) reads only the chunks it needs,
+        so a store of millions of rows opens in constant memory.
+        """
         group = SweepStore.existing(store, mode="r").group
         manifest = group.attrs[MANIFEST_KEY]
         if "summaries" not in manifest:  # format 3 and before: a fixed schema, no model name
@@ -96,12 +102,16 @@ class SweepResult:
                 f"the sweep in {store} is unfinished ({int(done.sum())} of {done.size} chunks); "
                 "run sj.sweep with the same inputs and store (resume=True) to finish it."
             )
-        params = {name: array[:] for name, array in group["params"].arrays()}
-        fields = {name: group[name][:] for name in SOLVE_FIELDS}
-        summaries = {name: group[name][:] for name in manifest["summaries"]}
-        ys = group["ys"][:] if "ys" in group else None
+
+        def read(array):
+            return array if lazy else array[:]
+
+        params = {name: read(array) for name, array in group["params"].arrays()}
+        fields = {name: read(group[name]) for name in SOLVE_FIELDS}
+        summaries = {name: read(group[name]) for name in manifest["summaries"]}
+        ys = read(group["ys"]) if "ys" in group else None
         t = group["t"][:] if ys is not None else None
-        return cls(y0=group["y0"][:], params=params, **fields, summaries=summaries, t=t, ys=ys)
+        return cls(y0=read(group["y0"]), params=params, **fields, summaries=summaries, t=t, ys=ys)
 
 
 def swept_axes(y0s: np.ndarray, params: dict[str, np.ndarray], state_names) -> dict:

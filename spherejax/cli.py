@@ -4,7 +4,8 @@ persistent compilation cache (`spherejax.runtime.start`).
     spherejax reproduce --out DIR             every case and orbit of the paper, audited
     spherejax simulate (CONFIG.toml | --case C) [--friction] [--t1 T] [--plot F] [--animate F]
                        [--json] [--out F.csv|F.npz|F.nc]
-    spherejax sweep CONFIG.toml [--plot F]    a resumable sweep into a zarr store
+    spherejax sweep CONFIG.toml [--plot F] [--scheduler ADDRESS]
+                                              a resumable sweep into a zarr store
     spherejax fit CONFIG.toml [--plot F]      fitted parameters as JSON
 
 Exit codes: 0 for a result (also a physical stop such as LIFTOFF); 1 for a numerical failure
@@ -166,6 +167,22 @@ def _sweep_axes(config, model) -> dict:
     return axes
 
 
+def _dask_client(address: str, store: str | None):
+    """A client of the Dask scheduler at `address`, or a ConfigError (exit 2) saying why not."""
+    if store is None:
+        raise ConfigError("--scheduler: a sweep on a Dask cluster needs [sweep] store")
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ConfigError(
+            "--scheduler needs dask.distributed: pip install 'spherejax[cluster]'"
+        ) from None
+    try:
+        return Client(address, timeout="10s")
+    except (OSError, ValueError, TypeError) as error:
+        raise ConfigError(f"--scheduler {address}: no Dask scheduler there ({error})") from None
+
+
 def _sweep(args) -> int:
     from . import _config, plot
     from ._sweep import sweep, sweep_grid
@@ -183,11 +200,12 @@ def _sweep(args) -> int:
     store = settings.pop("store", None)
     if store is not None:
         store = str((args.config.parent / store).resolve())
-    with _user_values(str(args.config)):
+    client = _dask_client(args.scheduler, store) if args.scheduler else None
+    with _user_values(str(args.config)), client or contextlib.nullcontext():
         try:
             result = sweep(
                 model, y0s, run.pop("t1"), params=params, store=store,
-                progress=not args.no_progress, **run, **settings,
+                progress=not args.no_progress, client=client, **run, **settings,
             )  # fmt: skip
         except StoreMismatchError as error:
             raise ConfigError(
@@ -285,6 +303,10 @@ def build_parser() -> argparse.ArgumentParser:
     swp.add_argument("config", type=pathlib.Path)
     swp.add_argument("--plot", help="write a map of the outcomes over two sweep axes")
     swp.add_argument("--no-progress", action="store_true")
+    swp.add_argument(
+        "--scheduler", metavar="ADDRESS",
+        help="run the chunks on this Dask scheduler's workers (e.g. tcp://host:8786)",
+    )  # fmt: skip
     swp.set_defaults(run=_sweep)
 
     fit = commands.add_parser("fit", help="a fit described by a config file")

@@ -119,6 +119,13 @@ def test_a_solve_that_gives_up_exits_1_without_statistics(tmp_path, capsys):
     assert "[run] max_steps" in captured.err and captured.err.count("\n") == 1
 
 
+def test_sweep_refuses_a_scheduler_it_cannot_reach_in_one_line(examples, capsys):
+    config = str(examples / "separatrix_sweep.toml")
+    assert cli.main(["sweep", config, "--scheduler", "no scheduler here"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "--scheduler no scheduler here: no Dask scheduler" in err
+
+
 def test_simulate_the_sample_config(examples, capsys, tmp_path):
     out = tmp_path / "case6.npz"
     assert cli.main(["simulate", str(examples / "case6.toml"), "--json", "--out", str(out)]) == 0

@@ -1,5 +1,6 @@
 """sweep(): agreement with simulate, batched parameters, the store, resume after kill, sharding."""
 
+import json
 import os
 import signal
 import socket
@@ -10,9 +11,10 @@ import textwrap
 import jax
 import numpy as np
 import pytest
+import zarr
 
 import spherejax as sj
-from spherejax import Status, _sweep, analysis
+from spherejax import Status, _sweep, analysis, cli
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SUMMARY_FIELDS = ("status", "t_end", "final", "rho_min", "rho_max", "z_min", "energy_drift")
@@ -162,6 +164,15 @@ def test_store_round_trip_refusals_and_xarray(tmp_path, reference):
     stored = sj.sweep(model, y0s, t1, params=params, chunk_size=4, store=store, progress=False)
     _assert_same(stored, reference)
     _assert_same(sj.SweepResult.load(store), reference)
+    # Lazily: every field stays a zarr array in the store, read only where it is indexed.
+    lazy = sj.SweepResult.load(store, lazy=True)
+    assert isinstance(lazy.status, zarr.Array) and isinstance(lazy.rho_min, zarr.Array)
+    assert isinstance(lazy.params["surface.a"], zarr.Array) and len(lazy) == len(y0s)
+    _assert_same(lazy, reference)
+    assert lazy.counts() == reference.counts()
+    np.testing.assert_array_equal(lazy.final[3:5], reference.final[3:5])
+    with pytest.raises(ValueError, match="give a store"):
+        sj.sweep(model, y0s, t1, lazy=True)
     with pytest.raises(ValueError, match="holds a different sweep \\(differing: .*t1"):
         sj.sweep(model, y0s, t1 + 1, params=params, chunk_size=4, store=store)
     other = tmp_path / "notes"
@@ -200,14 +211,71 @@ def test_resume_after_a_kill_mid_chunk_recomputes_only_what_is_missing(
     with pytest.raises(ValueError, match="unfinished \\(3 of 6 chunks\\)"):
         sj.SweepResult.load(store)
     computed = []
-    run_chunk = _sweep._run_chunk
+    run_chunk = _sweep.run_chunk
     monkeypatch.setattr(
-        _sweep, "_run_chunk", lambda *a: computed.append(a[3].start) or run_chunk(*a)
+        _sweep, "run_chunk", lambda *a: computed.append(a[3].start) or run_chunk(*a)
     )
     model, y0s, params, t1 = _setup()
     resumed = sj.sweep(model, y0s, t1, params=params, chunk_size=4, store=store)
     assert computed == [12, 16, 20]
     _assert_same(resumed, reference)
+
+
+CLUSTER_CONFIG = """
+[surface]
+a = -0.1
+h = 0.08
+n = -0.3333333333333333
+[sphere]
+k = 0.5
+[initial]
+rho = 0.5
+phidot = 0.2
+[run]
+t1 = 10.0
+[sweep]
+store = "cluster.zarr"
+chunk_size = 2
+[sweep.axes]
+rho = [0.4, 0.6, 0.8]
+phidot = [0.2, 0.6]
+"""
+
+
+def test_a_dask_cluster_gives_the_local_result_also_when_a_worker_dies(tmp_path, reference, capsys):
+    """Two worker processes write the store's chunks; then the worker that starts chunk 2 dies
+    (a plugin ends its process) and the chunk is run again elsewhere: both results are whole
+    and equal to the local one."""
+    from distributed import Client, LocalCluster, WorkerPlugin
+
+    model, y0s, params, t1 = _setup()
+    marker = tmp_path / "killed"
+
+    class DieOnChunkTwo(WorkerPlugin):
+        def transition(self, key, start, finish, **kwargs):
+            if finish == "executing" and "chunk-2-" in str(key) and not marker.exists():
+                marker.touch()
+                os._exit(1)
+
+    options = dict(params=params, chunk_size=4, progress=False)
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None)
+    with cluster, Client(cluster) as client:
+        healthy = sj.sweep(model, y0s, t1, store=tmp_path / "a.zarr", client=client, **options)
+        _assert_same(healthy, reference, exact=False)
+        client.register_plugin(DieOnChunkTwo())
+        survived = sj.sweep(model, y0s, t1, store=tmp_path / "b.zarr", client=client, **options)
+        assert marker.exists()
+        _assert_same(survived, reference, exact=False)
+        with pytest.raises(ValueError, match="needs a store"):
+            sj.sweep(model, y0s, t1, client=client, **options)
+        # The command: `spherejax sweep CONFIG --scheduler ADDRESS`.
+        config = tmp_path / "cluster.toml"
+        config.write_text(CLUSTER_CONFIG)
+        argv = ["sweep", str(config), "--no-progress", "--scheduler", cluster.scheduler_address]
+        assert cli.main(argv) == 0
+    report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert report["rows"] == 6 and sum(report["statuses"].values()) == 6
+    assert sj.SweepResult.load(tmp_path / "cluster.zarr").status.shape == (6,)
 
 
 def test_two_devices_and_two_processes_give_the_single_device_result(tmp_path, reference):
