@@ -52,20 +52,16 @@ def solve_lanes(model, params, y0s, starts, ts, t0, t1, options, events, lanes: 
         s = setup(row)
         resumed = jax.tree.map(lambda a, b: jnp.where(fresh, a, b), s.start(), resumed)
         _, t, u = resumed[0]
-        # The samples not yet taken go first, the rest become t1 (saved, if ever, at the end):
-        # diffrax then interpolates only within this round's steps.
-        taken = jnp.where(fresh, jnp.sum(ts < t0), jnp.sum(ts <= t))
-        ahead = jnp.arange(points) >= taken
-        saveat = diffrax.SaveAt(
-            subs=[diffrax.SubSaveAt(ts=jnp.roll(jnp.where(ahead, ts, t1), -taken)),
-                  diffrax.SubSaveAt(t1=True)],
-            **saveat_solver,
-        )  # fmt: skip
+        # The round keeps its steps' dense output, evaluated afterwards at the samples it
+        # reached: saving at a per-lane set of times inside the solve costs half as much again.
+        saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(t1=True)], dense=True, **saveat_solver)
         sol = s.solve(saveat, t, u, steps_per_round, resumed)
-        samples_u = jnp.where(ahead[:, None], jnp.roll(sol.ys[0], taken, axis=0), samples_u)
+        t_end, u_end = solve_end(sol, at_end=0)
+        ahead = jnp.where(fresh, ts >= t0, ts > t) & (ts <= t_end)
+        dense = jax.vmap(lambda time: sol.evaluate(jnp.clip(time, t, t_end)))(ts)
+        samples_u = jnp.where(ahead[:, None], dense, samples_u)
         steps = jnp.where(fresh, 0, steps) + sol.stats["num_steps"]
         done = (sol.result != maxed) | (steps >= options.max_steps)
-        t_end, u_end = solve_end(sol)
         out = s.finish(ts, sol.result, t_end, u_end, samples_u, steps)
         return done, (sol.solver_state, sol.controller_state), steps, samples_u, out
 

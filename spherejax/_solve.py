@@ -282,14 +282,14 @@ class SolveSetup:
         return samples, status, t_end, steps, y_end, stop_index
 
 
-def solve_end(sol):
-    """Where a solve ended: an event's time and state come from its root find, any other end
-    from the last accepted step (see GuardedSolver)."""
+def solve_end(sol, at_end: int = 1):
+    """Where a solve ended: an event's time and state come from its root find (saved by the
+    `SubSaveAt(t1=True)` at index `at_end`), any other end from the last accepted step (see
+    GuardedSolver)."""
     stopped = sol.result == diffrax.RESULTS.event_occurred
     _, t_accepted, u_accepted = sol.solver_state
-    return jnp.where(stopped, sol.ts[1][0], t_accepted), jnp.where(
-        stopped, sol.ys[1][0], u_accepted
-    )
+    t_event, u_event = sol.ts[at_end][0], sol.ys[at_end][0]
+    return jnp.where(stopped, t_event, t_accepted), jnp.where(stopped, u_event, u_accepted)
 
 
 def _solve_one(
