@@ -1,9 +1,10 @@
 """Work-precision: achieved error against time per solve, for diffrax's and scipy's solvers.
 
 Four problems of the paper: special cases 1 (the cone, to t = 100) and 6 (surface 6, to t = 10,
-before it falls in at 13.5), special case 2 with drag (to t = 50) and elliptic orbit 1 (its
-full span). Each is solved from `--rows` initial states near the paper's, perturbed by 1 %,
-at relative tolerances 1e-4 ... 1e-12 (atol = rtol / 100 on the dimensionless state):
+before it falls in at 13.5), special case 2 with drag (to t = 50) and elliptic orbit 1 (to
+t = 20000, a few revolutions). Each is solved from `--rows` initial states near the paper's,
+perturbed by 1 %, at relative tolerances 1e-4 ... 1e-12 (atol = rtol / 100 on the
+dimensionless state; LSODA and Radau down to 1e-10):
 - diffrax Tsit5, Dopri5 and Dopri8 on the library's vector field in its natural scales (as
   `simulate` solves it, without the stop conditions), vmapped over the rows: time per row;
 - scipy DOP853, LSODA and Radau on the same equations in plain floats (eqs. 21-22 with the drag
@@ -19,6 +20,7 @@ import functools
 import json
 import math
 import os
+import sys
 import time
 
 from timing import median_time
@@ -26,6 +28,8 @@ from timing import median_time
 from spherejax import runtime
 
 TOLERANCES = (1e-4, 1e-6, 1e-8, 1e-10, 1e-12)
+IMPLICIT_TOLERANCES = TOLERANCES[:-1]
+"""LSODA and Radau stop at 1e-10: below it their steps (orders 5 and less) become too many."""
 DIFFRAX = ("Tsit5", "Dopri5", "Dopri8")
 SCIPY = ("DOP853", "LSODA", "Radau")
 
@@ -37,7 +41,7 @@ def problems():
         "case 1": (sj.cases.special_case(1), 100.0),
         "case 6": (sj.cases.special_case(6), 10.0),
         "case 2 with drag": (sj.cases.special_case(2, friction=True), 50.0),
-        "elliptic orbit 1": (sj.cases.elliptic_orbit(1), None),
+        "elliptic orbit 1": (sj.cases.elliptic_orbit(1), 20_000.0),
     }
 
 
@@ -166,12 +170,13 @@ def main() -> None:
         rng = np.random.default_rng(0)
         y0s = np.asarray(case.y0) * (1 + 0.01 * rng.uniform(-1, 1, (args.rows, 4)))
         rhs = plain_rhs(model)
-        field = np.asarray(jax.jit(model.vector_field)(0.0, y0s[0]))
+        field = np.asarray(model.vector_field(0.0, jax.numpy.asarray(y0s[0])))
         assert np.allclose(rhs(0.0, y0s[0]), field, rtol=1e-12, atol=1e-15), problem
         scales = np.stack([np.asarray(model.natural_scales(y)) for y in y0s])
         _, reference = scipy_solve("DOP853", rhs, y0s, t1, 1e-13)
         points = {}
         for name in DIFFRAX:
+            print(problem, name, file=sys.stderr, flush=True)
             solve = diffrax_solver(name, model, t1)
             line = []
             for rtol in TOLERANCES:
@@ -184,7 +189,8 @@ def main() -> None:
         few = slice(0, args.scipy_rows)
         for method in SCIPY:
             line = []
-            for rtol in TOLERANCES:
+            print(problem, method, file=sys.stderr, flush=True)
+            for rtol in TOLERANCES if method == "DOP853" else IMPLICIT_TOLERANCES:
                 seconds, ends = scipy_solve(method, rhs, y0s[few], t1, rtol)
                 error = float(np.max(np.abs(ends - reference[few]) / scales[few]))
                 line.append(dict(rtol=rtol, seconds_per_row=seconds, error=error))

@@ -33,6 +33,9 @@ def solve_lanes(model, params, y0s, starts, ts, t0, t1, options, events, lanes: 
     vmapped `_solve.solve_batch` gives them; rows that do not start hold placeholders.
     """
     size, points, dim = y0s.shape[0], ts.shape[0], y0s.shape[1]
+    # One model for every row: prepare it (a height map's spline) once, not in every round.
+    if not params:
+        model = model.prepared()
     order = jnp.argsort(~starts, stable=True)  # the rows that start, in order, first
     pending = jnp.sum(starts)
     steps_per_round = round_steps(options.max_steps)

@@ -221,9 +221,10 @@ def sweep(
         raise ValueError("sweep needs chunk_size >= 1, num_points >= 2 and finite t1 > t0.")
     if lazy and store is None:
         raise ValueError("lazy=True reads the result from its store: give a store.")
-    if client is not None and store is None:
+    if client is not None and (store is None or jax.process_count() > 1):
         raise ValueError(
-            "a sweep on a Dask cluster needs a store: its workers write their rows there."
+            "a sweep on a Dask cluster needs a store (its workers write their rows there) and "
+            "one controlling process, not jax.distributed."
         )
     settings = dict(
         t0=float(t0), t1=float(t1), rtol=rtol, atol=atol, max_steps=int(max_steps),

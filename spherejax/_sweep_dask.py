@@ -13,6 +13,8 @@ unpickled only once the task has switched its process to float64: unpickled firs
 float64 arrays would become float32 on a worker that JAX started in float32.
 """
 
+import uuid
+
 import cloudpickle
 import numpy as np
 
@@ -47,12 +49,13 @@ def run_on_cluster(client, store, model, y0s, params, settings, events, chunks, 
     from distributed import as_completed
 
     payload = cloudpickle.dumps((model, settings, events))
+    run = uuid.uuid4().hex  # task keys of one run: a later run never meets an earlier one's
     futures = {}
     for index, rows in chunks:
         chunk_params = {path: values[rows] for path, values in params.items()}
         future = client.submit(
             _solve_and_write, str(store), index, rows.start, payload, y0s[rows], chunk_params,
-            pure=False, key=f"spherejax-sweep-chunk-{index}-{id(payload)}",
+            pure=False, key=f"spherejax-sweep-chunk-{index}-{run}",
         )  # fmt: skip
         futures[future] = rows.stop - rows.start
     for future in as_completed(futures):
