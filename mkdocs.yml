@@ -44,6 +44,7 @@ nav:
       - Orbit analysis: orbit-analysis.md
       - Inverse design: inverse-design.md
   - Sweeps at scale: clusters.md
+  - Choosing the solver: solvers.md
   - Paper audit: paper-audit.md
   - API reference: api.md
   - Notebooks:
