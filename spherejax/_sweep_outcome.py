@@ -7,6 +7,7 @@ row only "reaches t1".
 """
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from . import analysis
@@ -42,8 +43,10 @@ def sweep_outcomes(model, result) -> np.ndarray:
     if isinstance(model, RollingSphere) and conservative(model) and reached.any():
         rows = np.flatnonzero(reached)
         params = {path: values[rows] for path, values in result.params.items()}
-        codes = jax.jit(jax.vmap(lambda p, y: analysis.classify(with_parameters(model, p), y)))(
-            params, result.y0[rows]
+        # Rows that reached t1 started from valid states, so classify's check of y0 (a host
+        # callback under vmap, which JAX's persistent cache refuses) is not needed.
+        codes = jax.jit(jax.vmap(lambda p, y: analysis._motion(with_parameters(model, p), y)))(
+            params, jnp.asarray(result.y0[rows], dtype=float)
         )
         labels[rows] = [MOTIONS[analysis.Motion(int(code))] for code in np.asarray(codes)]
     return labels.astype(str)
