@@ -20,7 +20,7 @@ import jax.numpy as jnp
 
 from ._abstract_model import AbstractModel
 from ._checks import check_parameter, concrete_values
-from ._solve import _status_from_result, check_tolerances
+from ._solve import _checked_by_us, _status_from_result, check_tolerances
 from ._status import Status
 from ._types import Array, ArrayLike, Complex, Float, Int, Scalar
 
@@ -109,21 +109,23 @@ def _monodromy(model, y0, period, rtol, atol, max_steps, free):
 
     start = (y0 / scales, jnp.eye(y0.shape[0])[:, free])
     controller = diffrax.PIDController(rtol=rtol, atol=atol, dtmin=1e-13 * period)
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(field),
-        diffrax.Dopri8(),
-        0.0,
-        period,
-        None,
-        start,
-        stepsize_controller=controller,
-        saveat=diffrax.SaveAt(t1=True),
-        max_steps=max_steps,
-        throw=False,
-        adjoint=diffrax.ForwardMode(),
-    )
+    with _checked_by_us():  # the period's sign: INVALID_INPUT below, not a host callback
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(field),
+            diffrax.Dopri8(),
+            0.0,
+            period,
+            None,
+            start,
+            stepsize_controller=controller,
+            saveat=diffrax.SaveAt(t1=True),
+            max_steps=max_steps,
+            throw=False,
+            adjoint=diffrax.ForwardMode(),
+        )
     variations = sol.ys[1][0]
     monodromy = scales[free][:, None] * variations[free] / scales[free][None, :]
     status = _status_from_result(sol.result, Status.SUCCESS)
     status = jnp.where(jnp.all(jnp.isfinite(monodromy)), status, Status.NONFINITE)
+    status = jnp.where(period > 0, status, Status.INVALID_INPUT)
     return jnp.where(jnp.isfinite(monodromy), monodromy, 0.0), status, sol.stats["num_steps"]

@@ -7,7 +7,9 @@ scale, so every component of u is of order one. Results are always reported in t
 own parameters.
 """
 
+import contextlib
 import dataclasses
+import functools
 import sys
 from collections.abc import Callable, Sequence
 
@@ -17,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 import optimistix as optx
+import optimistix._ad
 from tqdm.auto import tqdm
 
 from ._abstract_model import AbstractModel
@@ -132,6 +135,47 @@ def _progress(steps: int, progress: bool, desc: str):
     return tqdm(total=steps, desc=desc, disable=not (progress and sys.stderr.isatty()))
 
 
+class _SolvesWithoutThrow:
+    """`lineax` as optimistix's implicit derivatives see it, except that `linear_solve` reports
+    a failure in its result (a non-finite tangent) rather than raising (see `cacheable`)."""
+
+    def __init__(self, module):
+        self._module = module
+
+    def __getattr__(self, name):
+        return getattr(self._module, name)
+
+    def linear_solve(self, *args, **kwargs):
+        return self._module.linear_solve(*args, **{**kwargs, "throw": False})
+
+
+@contextlib.contextmanager
+def _implicit_derivatives_without_throw():
+    original = optimistix._ad.lx
+    optimistix._ad.lx = _SolvesWithoutThrow(original)
+    try:
+        yield
+    finally:
+        optimistix._ad.lx = original
+
+
+def cacheable(compiled: Callable) -> Callable:
+    """`compiled` (a jitted fit step) traced with optimistix's implicit derivative of an event
+    time solving without `throw`.
+
+    That throw is a host callback, and JAX writes no compiled function holding one to its
+    persistent cache: every fit's step would be compiled again (20-30 s) in every process. A
+    failed solve (a grazing stop) then gives a non-finite step, which the fits report.
+    """
+
+    @functools.wraps(compiled)
+    def traced_without_throw(*args, **kwargs):
+        with _implicit_derivatives_without_throw():
+            return compiled(*args, **kwargs)
+
+    return traced_without_throw
+
+
 _LM_OPTIONS = {"jac": "fwd"}
 
 
@@ -139,12 +183,14 @@ def _with_no_aux(u, residuals):
     return residuals(u), None
 
 
+@cacheable
 @eqx.filter_jit
 def _lm_init(solver, residuals, u0):
     f_struct, aux_struct = jax.eval_shape(_with_no_aux, u0, residuals)
     return solver.init(_with_no_aux, u0, residuals, _LM_OPTIONS, f_struct, aux_struct, frozenset())
 
 
+@cacheable
 @eqx.filter_jit
 def _lm_step(solver, residuals, u, state):
     u, state, _ = solver.step(_with_no_aux, u, residuals, _LM_OPTIONS, state, frozenset())
@@ -197,6 +243,7 @@ def adam(
     else:
         value_and_grad = lambda u: (loss_fn(u), jax.jacfwd(loss_fn)(u))  # noqa: E731
 
+    @cacheable
     @eqx.filter_jit
     def step(u, opt_state):
         loss, grad = value_and_grad(u)

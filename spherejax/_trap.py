@@ -143,27 +143,9 @@ def trap_margin(model: RollingBall, omega: ArrayLike) -> Scalar:
     return jnp.min(stability_margins(_centre_floquet(model, omega)))
 
 
-def _margin(omega: Scalar, model: RollingBall) -> Scalar:
-    return trap_margin(model, omega)
-
-
-def _log_robustness(omega: Scalar, model: RollingBall) -> Scalar:
-    margins = stability_margins(_centre_floquet(model, omega))
-    return jnp.mean(jnp.log(jnp.maximum(margins, jnp.finfo(float).tiny)))
-
-
-def _bisect(fn, model, lower: Scalar, upper: Scalar) -> Scalar:
-    """The root of fn(omega, model) between lower and upper; NaN where none is found."""
-    solution = optx.root_find(
-        fn,
-        optx.Bisection(rtol=1e-13, atol=1e-13),
-        0.5 * (lower + upper),
-        args=model,
-        options=dict(lower=lower, upper=upper),
-        throw=False,
-        max_steps=200,
-    )
-    return jnp.where(solution.result == optx.RESULTS.successful, solution.value, jnp.nan)
+def _oriented_margin(omega: Scalar, args) -> Scalar:
+    model, sign = args
+    return sign * trap_margin(model, omega)
 
 
 def trap_edge(model: RollingBall, lower: ArrayLike, upper: ArrayLike) -> Scalar:
@@ -171,7 +153,25 @@ def trap_edge(model: RollingBall, lower: ArrayLike, upper: ArrayLike) -> Scalar:
     by bisection on the Floquet margin; differentiable (forward mode) in the model's
     parameters through the implicit function theorem. NaN where the bracket holds no edge."""
     lower, upper = jnp.asarray(lower, float), jnp.asarray(upper, float)
-    return _bisect(_margin, model, lower, upper)
+    # The margins at the ends orient the bisection and test the bracket: they need no tangent.
+    fixed = jax.tree.map(lambda x: jax.lax.stop_gradient(x) if eqx.is_array(x) else x, model)
+    at_lower, at_upper = trap_margin(fixed, lower), trap_margin(fixed, upper)
+    solution = optx.root_find(
+        _oriented_margin,
+        optx.Bisection(rtol=1e-13, atol=1e-13, flip=False),  # no "detect": it would raise
+        0.5 * (lower + upper),
+        args=(model, jnp.where(at_lower <= at_upper, 1.0, -1.0)),
+        options=dict(lower=lower, upper=upper),
+        throw=False,
+        max_steps=200,
+    )
+    found = (solution.result == optx.RESULTS.successful) & (at_lower * at_upper <= 0)
+    return jnp.where(found, solution.value, jnp.nan)
+
+
+def _log_robustness(omega: Scalar, model: RollingBall) -> Scalar:
+    margins = stability_margins(_centre_floquet(model, omega))
+    return jnp.mean(jnp.log(jnp.maximum(margins, jnp.finfo(float).tiny)))
 
 
 def most_robust_rate(

@@ -28,7 +28,7 @@ from ._abstract_model import AbstractModel
 from ._comparison import ModelComparison, compare_fits  # noqa: F401 (public here)
 from ._integrate import simulate
 from ._model import RollingSphere
-from ._optimise import Parametrisation, adam, levenberg_marquardt
+from ._optimise import Parametrisation, adam, cacheable, levenberg_marquardt
 from ._params import with_parameters
 from ._solve import SolveOptions
 from ._types import Array, ArrayLike
@@ -318,11 +318,13 @@ class _PhysicalResiduals(eqx.Module):
         return r, r  # the Jacobian and, as aux, the residuals in one pass
 
 
+@cacheable
 @eqx.filter_jit
 def _jacobian_and_residuals(residuals: _PhysicalResiduals, vector):
     return jax.jacfwd(residuals, has_aux=True)(vector)
 
 
+@cacheable
 @eqx.filter_jit
 def _evaluate(residuals, u):
     return residuals(u)

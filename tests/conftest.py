@@ -2,6 +2,7 @@ import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
+import equinox as eqx  # noqa: E402
 import jax  # noqa: E402
 import pytest  # noqa: E402
 
@@ -20,3 +21,20 @@ def _release_compiled_functions():
     share from the persistent cache."""
     yield
     jax.clear_caches()
+
+
+@pytest.fixture
+def host_callbacks(monkeypatch):
+    """The host callbacks traced from here on (JAX's persistent cache keeps no compiled function
+    that holds one): a list that grows with each. In-memory caches are cleared first, so that
+    what the test runs is traced afresh; the probe is checked to see equinox's run-time checks."""
+    traced = []
+    pure_callback = jax.pure_callback
+    monkeypatch.setattr(
+        jax, "pure_callback", lambda *a, **k: traced.append(a) or pure_callback(*a, **k)
+    )
+    jax.jit(lambda x: eqx.error_if(x, x < 0, "negative"))(1.0)
+    assert traced, "the probe does not see equinox's checks"
+    traced.clear()
+    jax.clear_caches()
+    return traced

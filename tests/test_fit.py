@@ -115,7 +115,9 @@ def test_system_identification_recovers_surface_drag_and_state_within_4_sigma():
     np.testing.assert_allclose(result.noise, 1e-4, rtol=0.2)
 
 
-def test_degenerate_selection_is_reported_not_given_errors():
+def test_degenerate_selection_is_reported_not_given_errors(host_callbacks):
+    """Also: a fit's compiled steps hold no host callback, or every process would compile them
+    again (20-30 s each)."""
     case, t_obs, xy, _, _ = _sysid_data()
     free = sj.cases.special_case(1).model  # without drag only g / (1 + k) enters
     result = sj.fit.fit_trajectory(
@@ -131,6 +133,7 @@ def test_degenerate_selection_is_reported_not_given_errors():
     assert set(result.degenerate) == {"g", "k"}
     assert np.isnan(result.stderr["g"]) and np.isnan(result.stderr["k"])
     assert "degenerate selection: g, k" in result.message
+    assert host_callbacks == []
 
 
 def test_impossible_target_reports_non_convergence_without_nan():

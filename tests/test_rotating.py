@@ -102,7 +102,9 @@ def brouwer_window(a, b):
     return np.sqrt(a), (a + b) / np.sqrt(8 * (b - a))
 
 
-def test_the_point_mass_limit_is_brouwers_window():
+def test_the_point_mass_limit_is_brouwers_window(host_callbacks):
+    """Also: the edges' root finds hold no host callback, so they are compiled once for all
+    processes, and a bracket without an edge gives NaN."""
     for ratio in (1.5, 2.0):
         model = saddle(0.0, -ratio, 1.0)
         lower, upper = brouwer_window(1.0, ratio)
@@ -111,6 +113,9 @@ def test_the_point_mass_limit_is_brouwers_window():
         low_edge = analysis.trap_edge(model, 0.9 * lower, 0.5 * (lower + upper))
         high_edge = analysis.trap_edge(model, 0.5 * (lower + upper), 1.1 * upper)
         assert abs(low_edge - lower) < 1e-6 and abs(high_edge - upper) < 1e-6
+    # A bracket inside the window holds no edge: NaN, not an error.
+    assert np.isnan(analysis.trap_edge(model, 1.01 * lower, 0.99 * upper))
+    assert host_callbacks == []
 
 
 def lab_multipliers(model, spin=0.0):
