@@ -19,8 +19,9 @@ import jax
 import jax.numpy as jnp
 
 from ._abstract_model import AbstractModel
+from ._cacheable import diffrax_input_checks_skipped
 from ._checks import check_parameter, concrete_values
-from ._solve import _checked_by_us, _status_from_result, check_tolerances
+from ._solve import _status_from_result, check_tolerances
 from ._status import Status
 from ._types import Array, ArrayLike, Complex, Float, Int, Scalar
 
@@ -109,7 +110,9 @@ def _monodromy(model, y0, period, rtol, atol, max_steps, free):
 
     start = (y0 / scales, jnp.eye(y0.shape[0])[:, free])
     controller = diffrax.PIDController(rtol=rtol, atol=atol, dtmin=1e-13 * period)
-    with _checked_by_us():  # the period's sign: INVALID_INPUT below, not a host callback
+    with (
+        diffrax_input_checks_skipped()
+    ):  # the period's sign: INVALID_INPUT below, not a host callback
         sol = diffrax.diffeqsolve(
             diffrax.ODETerm(field),
             diffrax.Dopri8(),

@@ -7,9 +7,7 @@ scale, so every component of u is of order one. Results are always reported in t
 own parameters.
 """
 
-import contextlib
 import dataclasses
-import functools
 import sys
 from collections.abc import Callable, Sequence
 
@@ -19,10 +17,10 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 import optimistix as optx
-import optimistix._ad
 from tqdm.auto import tqdm
 
 from ._abstract_model import AbstractModel
+from ._cacheable import cacheable
 from ._params import get_parameter, with_parameters
 
 K_RANGE = (0.0, 2.0 / 3.0)
@@ -133,47 +131,6 @@ class OptimiseOutcome:
 
 def _progress(steps: int, progress: bool, desc: str):
     return tqdm(total=steps, desc=desc, disable=not (progress and sys.stderr.isatty()))
-
-
-class _SolvesWithoutThrow:
-    """`lineax` as optimistix's implicit derivatives see it, except that `linear_solve` reports
-    a failure in its result (a non-finite tangent) rather than raising (see `cacheable`)."""
-
-    def __init__(self, module):
-        self._module = module
-
-    def __getattr__(self, name):
-        return getattr(self._module, name)
-
-    def linear_solve(self, *args, **kwargs):
-        return self._module.linear_solve(*args, **{**kwargs, "throw": False})
-
-
-@contextlib.contextmanager
-def _implicit_derivatives_without_throw():
-    original = optimistix._ad.lx
-    optimistix._ad.lx = _SolvesWithoutThrow(original)
-    try:
-        yield
-    finally:
-        optimistix._ad.lx = original
-
-
-def cacheable(compiled: Callable) -> Callable:
-    """`compiled` (a jitted fit step) traced with optimistix's implicit derivative of an event
-    time solving without `throw`.
-
-    That throw is a host callback, and JAX writes no compiled function holding one to its
-    persistent cache: every fit's step would be compiled again (20-30 s) in every process. A
-    failed solve (a grazing stop) then gives a non-finite step, which the fits report.
-    """
-
-    @functools.wraps(compiled)
-    def traced_without_throw(*args, **kwargs):
-        with _implicit_derivatives_without_throw():
-            return compiled(*args, **kwargs)
-
-    return traced_without_throw
 
 
 _LM_OPTIONS = {"jac": "fwd"}

@@ -7,16 +7,14 @@ and a `dtmin` that stops (rather than forces) a collapsing step, so that every s
 bounded time with a status instead of an exception or a silent NaN.
 """
 
-import contextlib
-
 import diffrax
-import diffrax._integrate
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ._abstract_model import AbstractModel
+from ._cacheable import diffrax_input_checks_skipped
 from ._checks import concrete_values
 from ._events import (
     DOMAIN_EDGE_STOP,
@@ -106,37 +104,6 @@ def stage_loop(adjoint: diffrax.AbstractAdjoint) -> str | None:
     if isinstance(adjoint, diffrax.RecursiveCheckpointAdjoint):
         return "bounded"
     return None
-
-
-class _WithoutInputChecks:
-    """`equinox.internal` as diffrax's integrator sees it, except that `error_if` passes its
-    argument through (see `_checked_by_us`)."""
-
-    def __init__(self, module):
-        self._module = module
-
-    def __getattr__(self, name):
-        return getattr(self._module, name)
-
-    @staticmethod
-    def error_if(x, pred, msg):
-        return x
-
-
-@contextlib.contextmanager
-def _checked_by_us():
-    """Trace diffeqsolve without its run-time checks of its inputs (saveat.ts sorted and within
-    [t0, t1]; dt0's sign), which `simulate` makes before it solves.
-
-    Each such check is a host callback, and JAX writes no compiled function that holds a host
-    callback to its persistent cache: without this, no solve would ever be cached.
-    """
-    original = diffrax._integrate.eqxi
-    diffrax._integrate.eqxi = _WithoutInputChecks(original)
-    try:
-        yield
-    finally:
-        diffrax._integrate.eqxi = original
 
 
 def _status_from_result(result: diffrax.RESULTS, stop_status: Array) -> Array:
@@ -237,7 +204,7 @@ class SolveSetup:
             resume = dict(solver_state=solver_state, controller_state=controller_state,
                           made_jump=False, dt0=controller_state[1])  # fmt: skip
         event_rtol = EVENT_TIME_RTOL * float(jnp.finfo(u_start.dtype).eps)
-        with _checked_by_us():
+        with diffrax_input_checks_skipped():  # simulate checks ts and t1 > t0 itself
             return diffrax.diffeqsolve(
                 self.terms, self.solver, t_start, self.t1, dt0=resume.pop("dt0", FIRST_STEP),
                 y0=u_start, args=self.watch, saveat=saveat,

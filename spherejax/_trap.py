@@ -22,6 +22,7 @@ import optimistix as optx
 from numpy.polynomial import Polynomial
 
 from ._ball import RollingBall
+from ._cacheable import implicit_derivatives_without_throw
 from ._checks import concrete_values
 from ._floquet import Floquet, floquet_multipliers
 from ._height_field import Paraboloid
@@ -156,15 +157,16 @@ def trap_edge(model: RollingBall, lower: ArrayLike, upper: ArrayLike) -> Scalar:
     # The margins at the ends orient the bisection and test the bracket: they need no tangent.
     fixed = jax.tree.map(lambda x: jax.lax.stop_gradient(x) if eqx.is_array(x) else x, model)
     at_lower, at_upper = trap_margin(fixed, lower), trap_margin(fixed, upper)
-    solution = optx.root_find(
-        _oriented_margin,
-        optx.Bisection(rtol=1e-13, atol=1e-13, flip=False),  # no "detect": it would raise
-        0.5 * (lower + upper),
-        args=(model, jnp.where(at_lower <= at_upper, 1.0, -1.0)),
-        options=dict(lower=lower, upper=upper),
-        throw=False,
-        max_steps=200,
-    )
+    with implicit_derivatives_without_throw():  # a forward derivative of the edge is cached
+        solution = optx.root_find(
+            _oriented_margin,
+            optx.Bisection(rtol=1e-13, atol=1e-13, flip=False),  # no "detect": it would raise
+            0.5 * (lower + upper),
+            args=(model, jnp.where(at_lower <= at_upper, 1.0, -1.0)),
+            options=dict(lower=lower, upper=upper),
+            throw=False,
+            max_steps=200,
+        )
     found = (solution.result == optx.RESULTS.successful) & (at_lower * at_upper <= 0)
     return jnp.where(found, solution.value, jnp.nan)
 

@@ -25,10 +25,11 @@ import numpy as np
 
 from . import analysis
 from ._abstract_model import AbstractModel
+from ._cacheable import cacheable
 from ._comparison import ModelComparison, compare_fits  # noqa: F401 (public here)
 from ._integrate import simulate
 from ._model import RollingSphere
-from ._optimise import Parametrisation, adam, cacheable, levenberg_marquardt
+from ._optimise import Parametrisation, adam, levenberg_marquardt
 from ._params import with_parameters
 from ._solve import SolveOptions
 from ._types import Array, ArrayLike

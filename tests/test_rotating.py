@@ -289,7 +289,10 @@ def test_a_spinning_bowl_oscillates_in_its_two_circular_modes():
     assert_same_set(exponents.imag, [*(nu - omega), *(omega - nu)], 1e-12)
 
 
-def test_the_window_edge_and_the_most_robust_rate_are_differentiable():
+def test_the_window_edge_and_the_most_robust_rate_are_differentiable(host_callbacks):
+    """Against the closed form's slope and scipy; the derivative holds no host callback, so it is
+    compiled once for all processes."""
+
     def edge(b):
         return analysis.trap_edge(saddle(0.4, b, 1.0), 1.02, 1.3)
 
@@ -301,6 +304,7 @@ def test_the_window_edge_and_the_most_robust_rate_are_differentiable():
     finite_difference = (closed_form(-2.0 + step) - closed_form(-2.0 - step)) / (2 * step)
     assert abs(value - closed_form(-2.0)) < 1e-9
     assert abs(slope - finite_difference) < 1e-6 * abs(finite_difference)
+    assert host_callbacks == []
     # The most robust rate maximises the margins' geometric mean: against scipy's bounded
     # search on the same mean from the closed-form exponents.
     model = saddle(0.4, -2.0, 1.0)
