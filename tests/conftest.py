@@ -14,13 +14,27 @@ jax.config.update("jax_enable_x64", True)
 runtime.use_compilation_cache()
 
 
+RELEASE_ABOVE = 3 * 2**30
+"""A worker frees its compiled functions when a module ends with more memory than this."""
+
+
+def _resident_bytes() -> int:
+    try:
+        with open("/proc/self/statm") as statm:
+            return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except OSError:  # not Linux: free them after every module
+        return RELEASE_ABOVE + 1
+
+
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_functions():
-    """Free each module's compiled functions when it ends: a worker keeps the memory of every
-    solve it compiled otherwise (7 GB by the end of the suite). Later modules load what they
-    share from the persistent cache."""
+    """Free the compiled functions when a module ends holding more than RELEASE_ABOVE: a worker
+    keeps the memory of every solve it compiled otherwise (7 GB by the end of the suite).
+    Until then, later modules reuse the traces and compilations of earlier ones; after it,
+    they load what they share from the persistent cache."""
     yield
-    jax.clear_caches()
+    if _resident_bytes() > RELEASE_ABOVE:
+        jax.clear_caches()
 
 
 @pytest.fixture
