@@ -109,15 +109,16 @@ def _monodromy(model, y0, period, rtol, atol, max_steps, free):
         return values, jax.vmap(tangent, in_axes=1, out_axes=1)(variations)
 
     start = (y0 / scales, jnp.eye(y0.shape[0])[:, free])
-    controller = diffrax.PIDController(rtol=rtol, atol=atol, dtmin=1e-13 * period)
-    with (
-        diffrax_input_checks_skipped()
-    ):  # the period's sign: INVALID_INPUT below, not a host callback
+    # A traced period is checked here, not by diffrax (a host callback): INVALID_INPUT below.
+    valid = period > 0
+    span = jnp.where(valid, period, 1.0)
+    controller = diffrax.PIDController(rtol=rtol, atol=atol, dtmin=1e-13 * span)
+    with diffrax_input_checks_skipped():
         sol = diffrax.diffeqsolve(
             diffrax.ODETerm(field),
             diffrax.Dopri8(),
             0.0,
-            period,
+            span,
             None,
             start,
             stepsize_controller=controller,
@@ -130,5 +131,6 @@ def _monodromy(model, y0, period, rtol, atol, max_steps, free):
     monodromy = scales[free][:, None] * variations[free] / scales[free][None, :]
     status = _status_from_result(sol.result, Status.SUCCESS)
     status = jnp.where(jnp.all(jnp.isfinite(monodromy)), status, Status.NONFINITE)
-    status = jnp.where(period > 0, status, Status.INVALID_INPUT)
-    return jnp.where(jnp.isfinite(monodromy), monodromy, 0.0), status, sol.stats["num_steps"]
+    monodromy = jnp.where(jnp.isfinite(monodromy), monodromy, 0.0)
+    status = jnp.where(valid, status, Status.INVALID_INPUT)
+    return jnp.where(valid, monodromy, jnp.nan), status, sol.stats["num_steps"]

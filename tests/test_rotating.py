@@ -145,6 +145,9 @@ def test_floquet_multipliers_match_the_corotating_linearisation():
         stable = np.all(np.abs(lab_multipliers(model)) < 1 + 1e-9)
         assert stable == (omega != 2.0)
         assert (float(analysis.trap_margin(model, omega)) > 0) == stable
+    # A traced period that is not positive is INVALID_INPUT (a concrete one raises ValueError).
+    invalid = jax.jit(lambda t: analysis.floquet_multipliers(model, np.zeros(5), t))(-1.0)
+    assert invalid.status == sj.Status.INVALID_INPUT and np.all(np.isnan(invalid.monodromy))
     # The marble with spin: its spin shifts the exponents (k s terms), and the spin's own
     # multiplier is 1.
     spin, omega = 0.3, 1.05
