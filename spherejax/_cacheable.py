@@ -14,6 +14,11 @@ from collections.abc import Callable
 import diffrax._integrate
 import optimistix._ad
 
+# The modules as imported: each context restores these, so that two threads tracing at once
+# never leave a stand-in in place.
+_EQXI = diffrax._integrate.eqxi
+_LX = optimistix._ad.lx
+
 
 class _WithoutInputChecks:
     """`equinox.internal` as diffrax's integrator sees it, except that `error_if` passes its
@@ -48,12 +53,11 @@ class _SolvesWithoutThrow:
 def diffrax_input_checks_skipped():
     """Trace diffeqsolve without its run-time checks of its inputs (saveat.ts sorted and within
     [t0, t1]; dt0's sign), which the caller makes before it solves."""
-    original = diffrax._integrate.eqxi
-    diffrax._integrate.eqxi = _WithoutInputChecks(original)
+    diffrax._integrate.eqxi = _WithoutInputChecks(_EQXI)
     try:
         yield
     finally:
-        diffrax._integrate.eqxi = original
+        diffrax._integrate.eqxi = _EQXI
 
 
 @contextlib.contextmanager
@@ -61,12 +65,11 @@ def implicit_derivatives_without_throw():
     """Trace optimistix's implicit derivatives (of a root find, of an event time) with a linear
     solve that does not raise: a failure (a grazing root) gives a non-finite tangent, which the
     fits report and a user sees, instead of an exception."""
-    original = optimistix._ad.lx
-    optimistix._ad.lx = _SolvesWithoutThrow(original)
+    optimistix._ad.lx = _SolvesWithoutThrow(_LX)
     try:
         yield
     finally:
-        optimistix._ad.lx = original
+        optimistix._ad.lx = _LX
 
 
 def cacheable(compiled: Callable) -> Callable:
