@@ -14,62 +14,49 @@ from collections.abc import Callable
 import diffrax._integrate
 import optimistix._ad
 
+
+class _StandIn:
+    """A module as one library sees it, with some of its functions replaced."""
+
+    def __init__(self, module, **replacements):
+        self._module = module
+        self.__dict__.update(replacements)
+
+    def __getattr__(self, name):
+        return getattr(self._module, name)
+
+
 # The modules as imported: each context restores these, so that two threads tracing at once
 # never leave a stand-in in place.
 _EQXI = diffrax._integrate.eqxi
 _LX = optimistix._ad.lx
-
-
-class _WithoutInputChecks:
-    """`equinox.internal` as diffrax's integrator sees it, except that `error_if` passes its
-    argument through."""
-
-    def __init__(self, module):
-        self._module = module
-
-    def __getattr__(self, name):
-        return getattr(self._module, name)
-
-    @staticmethod
-    def error_if(x, pred, msg):
-        return x
-
-
-class _SolvesWithoutThrow:
-    """`lineax` as optimistix's implicit derivatives see it, except that `linear_solve` reports
-    a failure in its result (a non-finite tangent) rather than raising."""
-
-    def __init__(self, module):
-        self._module = module
-
-    def __getattr__(self, name):
-        return getattr(self._module, name)
-
-    def linear_solve(self, *args, **kwargs):
-        return self._module.linear_solve(*args, **{**kwargs, "throw": False})
+_EQXI_UNCHECKED = _StandIn(_EQXI, error_if=lambda x, pred, msg: x)
+_LX_NO_THROW = _StandIn(
+    _LX, linear_solve=lambda *args, **kwargs: _LX.linear_solve(*args, **{**kwargs, "throw": False})
+)
 
 
 @contextlib.contextmanager
-def diffrax_input_checks_skipped():
-    """Trace diffeqsolve without its run-time checks of its inputs (saveat.ts sorted and within
-    [t0, t1]; dt0's sign), which the caller makes before it solves."""
-    diffrax._integrate.eqxi = _WithoutInputChecks(_EQXI)
+def _standing_in(owner, name: str, original, stand_in):
+    setattr(owner, name, stand_in)
     try:
         yield
     finally:
-        diffrax._integrate.eqxi = _EQXI
+        setattr(owner, name, original)
 
 
-@contextlib.contextmanager
+def diffrax_input_checks_skipped():
+    """Trace diffeqsolve without its run-time checks of its inputs (saveat.ts sorted and within
+    [t0, t1]; dt0's sign), which the caller makes before it solves: diffrax's integrator sees
+    an `equinox.internal` whose `error_if` passes its argument through."""
+    return _standing_in(diffrax._integrate, "eqxi", _EQXI, _EQXI_UNCHECKED)
+
+
 def implicit_derivatives_without_throw():
     """Trace optimistix's implicit derivatives (of a root find, of an event time) with a linear
     solve that does not raise: a failure (a grazing root) gives a non-finite tangent, which the
     fits report and a user sees, instead of an exception."""
-    optimistix._ad.lx = _SolvesWithoutThrow(_LX)
-    try:
-        yield
-    finally:
-        optimistix._ad.lx = _LX
+    return _standing_in(optimistix._ad, "lx", _LX, _LX_NO_THROW)
 
 
 def cacheable(compiled: Callable) -> Callable:

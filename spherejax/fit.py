@@ -325,7 +325,6 @@ def _jacobian_and_residuals(residuals: _PhysicalResiduals, vector):
     return jax.jacfwd(residuals, has_aux=True)(vector)
 
 
-@cacheable
 @eqx.filter_jit
 def _evaluate(residuals, u):
     return residuals(u)
