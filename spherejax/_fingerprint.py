@@ -18,7 +18,10 @@ import jax
 import numpy as np
 
 _ADDRESS = re.compile(r" at 0x[0-9a-fA-F]+")
-LIBRARIES = frozenset({"jax", "jaxlib", "numpy", "scipy", "equinox", "interpax", "spherejax"})
+LIBRARIES = frozenset(
+    {"jax", "jaxlib", "numpy", "scipy", "equinox", "interpax", "spherejax", "diffrax",
+     "optimistix", "lineax", "optax"}
+)  # fmt: skip
 """Packages whose functions are named, not hashed: their code is fixed by their version."""
 
 
@@ -34,31 +37,45 @@ class UnfingerprintableError(ValueError):
     """A model holds a callable whose behaviour cannot be hashed."""
 
 
-def _describe(value, seen: set[int]) -> str:
-    """A stable description of a value a function depends on (never an address)."""
+def _describe(value, seen: set[int], named_only: bool = False) -> str:
+    """A stable description of a value a function depends on (never an address). With
+    `named_only`, a value that holds code outside LIBRARIES (a user's function or class, a
+    closure, an object of a user's type) is unfingerprintable rather than hashed."""
+
+    def describe(item) -> str:
+        return _describe(item, seen, named_only)
+
     if isinstance(value, (bool, int, float, complex, str, bytes, type(None))):
         return repr(value)
     if isinstance(value, (np.ndarray, np.generic, jax.Array)):
         array = np.asarray(value)
         return f"array{array.shape}{array.dtype}:{hashlib.sha256(array.tobytes()).hexdigest()}"
     if isinstance(value, (tuple, list)):
-        return type(value).__name__ + "(" + ",".join(_describe(v, seen) for v in value) + ")"
+        return type(value).__name__ + "(" + ",".join(describe(v) for v in value) + ")"
+    if isinstance(value, (set, frozenset)):
+        return type(value).__name__ + "(" + ",".join(sorted(describe(v) for v in value)) + ")"
     if isinstance(value, dict):
-        items = sorted((repr(k), _describe(v, seen)) for k, v in value.items())
+        items = sorted((repr(k), describe(v)) for k, v in value.items())
         return "dict(" + ",".join(f"{k}:{v}" for k, v in items) + ")"
-    if isinstance(value, types.ModuleType):
+    if isinstance(value, types.ModuleType) and not named_only:
         return f"module {value.__name__}"
-    if callable(value) and (name := _library_name(value)) is not None:
+    name = _library_name(value) if callable(value) else None
+    if name is not None and not (named_only and "<" in name):  # a closure names no values
         return name
+    if named_only:
+        text = repr(value)
+        if callable(value) or _library_name(type(value)) is None or _ADDRESS.search(text):
+            raise UnfingerprintableError(f"{text} is not named by a library")
+        return f"{_library_name(type(value))}:{text}"
     if isinstance(value, functools.partial):
         parts = (value.func, value.args, value.keywords)
-        return "partial(" + ",".join(_describe(p, seen) for p in parts) + ")"
+        return "partial(" + ",".join(describe(p) for p in parts) + ")"
     if isinstance(value, types.FunctionType):
         return _function(value, seen)
     if isinstance(value, types.CodeType):
         return _code(value, seen)
     if hasattr(value, "__wrapped__"):  # jax.jit and functools.wraps keep the original
-        return "wrapped " + _describe(value.__wrapped__, seen)
+        return "wrapped " + describe(value.__wrapped__)
     if isinstance(value, (types.BuiltinFunctionType, type)) or callable(value):
         name = getattr(value, "__qualname__", None)
         module = getattr(value, "__module__", None)
@@ -68,6 +85,16 @@ def _describe(value, seen: set[int]) -> str:
     if _ADDRESS.search(text):
         raise UnfingerprintableError(f"cannot fingerprint {text}")
     return f"{type(value).__qualname__}:{text}"
+
+
+def named_description(value) -> str | None:
+    """A description of a static value that names everything it holds: plain values, arrays
+    (by value) and the functions, classes and objects of LIBRARIES; None for a value that holds
+    a user's code, which only its behaviour, not a name, could describe."""
+    try:
+        return _describe(value, set(), named_only=True)
+    except UnfingerprintableError:
+        return None
 
 
 def _code(code: types.CodeType, seen: set[int]) -> str:

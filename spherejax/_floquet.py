@@ -23,6 +23,7 @@ from ._cacheable import diffrax_input_checks_skipped
 from ._checks import check_parameter, concrete_values
 from ._solve import _status_from_result, check_tolerances
 from ._status import Status
+from ._trace_cache import persistent_jit
 from ._types import Array, ArrayLike, Complex, Float, Int, Scalar
 
 DRIVEN = ("surface_angle",)
@@ -97,7 +98,7 @@ def floquet_multipliers(
     return Floquet(multipliers[order], monodromy, status, steps, tuple(names[i] for i in free))
 
 
-@eqx.filter_jit
+@persistent_jit
 def _monodromy(model, y0, period, rtol, atol, max_steps, free):
     model = model.prepared()
     scales = model.natural_scales(y0)

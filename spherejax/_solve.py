@@ -27,6 +27,7 @@ from ._events import (
 )
 from ._params import with_parameters
 from ._status import Status
+from ._trace_cache import persistent_jit
 from ._types import Array, ArrayLike, Float, Scalar
 from ._watch import GuardedSolver, StopWatch
 
@@ -277,13 +278,13 @@ def _solve_one(
     return setup.finish(ts, sol.result, t_end, u_end, sol.ys[0], sol.stats["num_steps"])
 
 
-@eqx.filter_jit
+@persistent_jit
 def initial_statuses(model, params, y0s):
     """Each element's status at t0; `params` maps paths to per-element values (see `sweep`)."""
     return jax.vmap(lambda p, y: initial_status(with_parameters(model, p), y))(params, y0s)
 
 
-@eqx.filter_jit
+@persistent_jit
 def solve_batch(model, params, y0s, initial, initial_index, ts, t0, t1, options, events):
     """Solve each element that may start; the others keep their initial status, stopped at t0.
 

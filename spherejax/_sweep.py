@@ -29,6 +29,7 @@ from ._params import check_parameters, get_parameter, with_parameters
 from ._solve import DEFAULT_MAX_STEPS, SolveOptions, initial_statuses, with_initial_statuses
 from ._status import Status
 from ._sweep_store import SweepResult, SweepStore
+from ._trace_cache import persistent_jit
 from ._types import STATE_NAMES, ArrayLike
 
 FORMAT_VERSION = 4
@@ -96,7 +97,7 @@ def _summarised_rows(model, params, y0s, ts, t0, t1, options, trajectories, even
     return dict(out, ys=samples) if trajectories else out
 
 
-@eqx.filter_jit
+@persistent_jit
 def _sweep_chunk(model, params, y0s, ts, t0, t1, options, trajectories, events, mesh):
     """`_summarised_rows` of one chunk, each device solving its own rows in its own loop
     (`jax.shard_map`), so that no device waits on another's slowest row."""

@@ -30,7 +30,6 @@ import enum
 import warnings
 from typing import NamedTuple
 
-import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -44,6 +43,7 @@ from ._orbit_quadrature import RadialPath, bound_integral, liftoff_along, liftof
 from ._orbit_roots import Thresholds, turning_radii
 from ._routh import Reduction, circular_spin_correction
 from ._status import Status
+from ._trace_cache import persistent_jit
 from ._trap import corotating_exponents as corotating_exponents
 from ._trap import corotating_matrix as corotating_matrix
 from ._trap import most_robust_rate as most_robust_rate
@@ -94,7 +94,7 @@ def reduced_momentum_and_spin(model: RollingSphere, y0: ArrayLike, rho: ArrayLik
     return _reduced_momentum_and_spin(model, checked(model, y0), rho)
 
 
-@eqx.filter_jit
+@persistent_jit
 def _reduced_momentum_and_spin(model: RollingSphere, y0: Array, rho: ArrayLike) -> Array:
     reduction = Reduction.build(model, y0[0])
     at = lambda r: reduction.momentum_and_spin(r, y0[0] ** 2 * y0[3], y0[4])  # noqa: E731
@@ -111,12 +111,12 @@ def turning_points(model: RollingSphere, y0: ArrayLike) -> tuple[Array, Array]:
     return _turning_points(model, checked(model, y0))
 
 
-@eqx.filter_jit
+@persistent_jit
 def _turning_points(model: RollingSphere, y0: Array) -> tuple[Array, Array]:
     return turning_radii(Orbit(model, y0))
 
 
-@eqx.filter_jit
+@persistent_jit
 def _motion(model: RollingSphere, y0: Array) -> Array:
     orbit = Orbit(model, y0)
     rho_min, rho_max = turning_radii(orbit)
@@ -145,7 +145,7 @@ def _quadratures(model: RollingSphere, y0: ArrayLike) -> dict[str, Array]:
     return _checked_quadratures(model, checked(model, y0))
 
 
-@eqx.filter_jit
+@persistent_jit
 def _checked_quadratures(model: RollingSphere, y0: Array) -> dict[str, Array]:
     orbit = Orbit(model, y0)
     rho_min, rho_max = turning_radii(orbit)
@@ -298,11 +298,11 @@ def separatrices(model: RollingSphere, rho0: ArrayLike, rhodot0: ArrayLike = 0.0
     rho0 = jnp.asarray(rho0, dtype=float)
     rhodot0 = jnp.asarray(rhodot0, dtype=float)
     rho0 = checked(model, start_state(model, rho0, rhodot0))[0]
-    return _separatrices(model, rho0, rhodot0)
+    return Separatrices(*_separatrices(model, rho0, rhodot0))
 
 
-@eqx.filter_jit
-def _separatrices(model: RollingSphere, rho0: Array, rhodot0: Array) -> Separatrices:
+@persistent_jit
+def _separatrices(model: RollingSphere, rho0: Array, rhodot0: Array) -> tuple[Array, ...]:
     threshold = Thresholds(model, rho0, rhodot0)
     (_, inner), (_, outer) = threshold.barriers()
     fall = jnp.where(
@@ -319,7 +319,7 @@ def _separatrices(model: RollingSphere, rho0: Array, rhodot0: Array) -> Separatr
         at_infinity & (w > 0), far_error / (2 * jnp.where(escape > 0, escape, 1.0)), 0.0
     )
     error = jnp.where(jnp.isnan(far), jnp.inf, error)
-    return Separatrices(fall, escape, jnp.where(jnp.isnan(escape), jnp.nan, error))
+    return fall, escape, jnp.where(jnp.isnan(escape), jnp.nan, error)
 
 
 def critical_phidot(

@@ -32,6 +32,7 @@ from ._model import RollingSphere
 from ._optimise import Parametrisation, adam, levenberg_marquardt
 from ._params import with_parameters
 from ._solve import SolveOptions
+from ._trace_cache import persistent_jit
 from ._types import Array, ArrayLike
 from .kepler import KeplerOrbit
 
@@ -320,12 +321,12 @@ class _PhysicalResiduals(eqx.Module):
 
 
 @cacheable
-@eqx.filter_jit
+@persistent_jit
 def _jacobian_and_residuals(residuals: _PhysicalResiduals, vector):
     return jax.jacfwd(residuals, has_aux=True)(vector)
 
 
-@eqx.filter_jit
+@persistent_jit
 def _evaluate(residuals, u):
     return residuals(u)
 

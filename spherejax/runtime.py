@@ -34,7 +34,9 @@ def default_cache_dir() -> pathlib.Path:
 
 def use_compilation_cache(directory: str | os.PathLike | None = None) -> pathlib.Path:
     """Keep every compiled function in JAX's persistent cache at `directory` (default:
-    `default_cache_dir()`), so that later processes load it instead of compiling again.
+    `default_cache_dir()`), so that later processes load it instead of compiling again, and
+    spherejax's traces of its solves and analyses in its `spherejax-traces` folder, so that they
+    load those instead of tracing again (`spherejax._trace_cache`).
 
     **Returns:** the cache directory.
     """
@@ -46,6 +48,9 @@ def use_compilation_cache(directory: str | os.PathLike | None = None) -> pathlib
     # Cache every entry: most of spherejax's functions compile in well under JAX's 1 s default.
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    from . import _trace_cache
+
+    _trace_cache.use_directory(path / "spherejax-traces")
     return path
 
 

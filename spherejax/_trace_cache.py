@@ -1,0 +1,202 @@
+"""Traces kept across processes, beside JAX's persistent compilation cache.
+
+JAX's persistent cache spares a new process XLA's compiling, not JAX's tracing and lowering,
+which take most of a warm start: 3-5 s for each solve a process meets (`simulate` of one model),
+and three quarters of the test suite's time. `persistent_jit` is `equinox.filter_jit` whose
+traces are kept too: the first concrete call of a function, for one structure and shape of its
+arguments, exports it (`jax.export`, a StableHLO module) into `directory`, and every later
+process loads that module instead of tracing. Both then compile the same module, so their
+results agree to the last bit.
+
+A call keeps to filter_jit (traced as usual, nothing written) where a trace could not be named
+safely: under a transformation (a tracer among the arguments, as in `jax.grad` of `simulate`),
+with arrays on a device other than the first, or with a static argument whose value has no
+stable text (a user's function or object, a closure). A trace is named by the function, the
+structure of its arguments with their static values, the shapes and types of its arrays, the
+source of spherejax, the versions of the libraries it traces through and JAX's settings.
+"""
+
+import functools
+import hashlib
+import importlib.metadata
+import logging
+import os
+import pathlib
+import threading
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import numpy as np
+
+from ._fingerprint import LIBRARIES, _library_name, named_description
+
+_LOG = logging.getLogger(__name__)
+_SUFFIX = ".jaxexport"
+
+directory: pathlib.Path | None = None
+"""Where traces are kept; None (the default, for a library imported by a program that has not
+called `runtime.use_compilation_cache`) keeps none."""
+_loaded: dict[str, Callable] = {}
+_refused: set[str] = set()
+
+
+def use_directory(path: os.PathLike | None) -> None:
+    """Keep traces in `path` (created if missing); None keeps none."""
+    global directory
+    directory = None if path is None else pathlib.Path(path)
+    if directory is not None:
+        directory.mkdir(parents=True, exist_ok=True)
+
+
+@functools.cache
+def _fingerprint() -> str:
+    """spherejax's source, the traced libraries' versions and the settings that change a trace."""
+    digest = hashlib.sha256()
+    package = pathlib.Path(__file__).parent
+    for source in sorted(package.glob("*.py")):
+        digest.update(source.name.encode() + source.read_bytes())
+    for name in sorted(LIBRARIES - {"spherejax"}):
+        try:
+            version = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            version = "absent"
+        digest.update(f"{name}={version};".encode())
+    return digest.hexdigest()
+
+
+def _settings() -> str:
+    flags = ("jax_enable_x64", "jax_numpy_rank_promotion", "jax_numpy_dtype_promotion",
+             "jax_default_matmul_precision")  # fmt: skip
+    values = [repr(getattr(jax.config, flag, None)) for flag in flags]
+    values += [jax.default_backend(), os.environ.get("EQX_ON_ERROR", "")]
+    return ";".join(values)
+
+
+def _structure(treedef) -> str | None:
+    data = treedef.node_data()
+    if data is None:
+        return "*"
+    cls, aux = data
+    name, aux_text = _library_name(cls), named_description(aux)
+    children = [_structure(child) for child in treedef.children()]
+    if name is None or aux_text is None or None in children:
+        return None
+    return f"{name}[{aux_text}]({','.join(children)})"
+
+
+def _aval(leaf) -> jax.ShapeDtypeStruct | None:
+    """The abstract value jit would trace an array leaf with; None for a tracer or an array
+    placed anywhere but on the default device."""
+    if isinstance(leaf, jax.core.Tracer):
+        return None
+    if isinstance(leaf, jax.Array):
+        if leaf.sharding.device_set != {jax.devices()[0]} or jax.config.jax_default_device:
+            return None
+        return jax.ShapeDtypeStruct(leaf.shape, leaf.dtype, weak_type=leaf.weak_type)
+    return jax.ShapeDtypeStruct(np.shape(leaf), jax.dtypes.canonicalize_dtype(leaf.dtype))
+
+
+def _key(fn: Callable, leaves: list, treedef) -> tuple[str | None, list]:
+    """The trace's name (a hash; None where it has none) and the avals of the array leaves
+    (None in place of each static leaf)."""
+    avals = [_aval(leaf) if eqx.is_array(leaf) else None for leaf in leaves]
+    if any(eqx.is_array(leaf) and aval is None for leaf, aval in zip(leaves, avals, strict=True)):
+        return None, avals
+    parts = [_library_name(fn), _structure(treedef), _fingerprint(), _settings()]
+    for leaf, aval in zip(leaves, avals, strict=True):
+        parts.append(named_description(leaf) if aval is None else str(aval))
+    if None in parts:
+        return None, avals
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest(), avals
+
+
+def _named_as(fn: Callable, stand_in: Callable) -> Callable:
+    """`stand_in` under `fn`'s name, which JAX's logs and compiled functions then carry."""
+
+    def named(*arrays):
+        return stand_in(*arrays)
+
+    named.__name__, named.__qualname__ = fn.__name__, fn.__qualname__
+    return named
+
+
+def _export(fn: Callable, leaves: list, treedef, avals: list):
+    def flat(*arrays):
+        given = iter(arrays)
+        full = [
+            next(given) if aval is not None else leaf
+            for leaf, aval in zip(leaves, avals, strict=True)
+        ]
+        return fn(*jax.tree.unflatten(treedef, full))
+
+    return jax.export.export(jax.jit(_named_as(fn, flat)))(
+        *[aval for aval in avals if aval is not None]
+    )
+
+
+def _loaded_or_exported(key: str, fn: Callable, leaves: list, treedef, avals: list):
+    """The compiled call of the kept trace `key`, exported (and kept) first if it is missing;
+    None where this trace cannot be exported (its outputs are not arrays, it holds a host
+    callback): the caller traces it as usual."""
+    path = directory / f"{key}{_SUFFIX}"
+    refused = path.with_suffix(".refused")
+    if key in _refused or refused.exists():
+        _refused.add(key)
+        return None
+    exported = None
+    if path.exists():
+        try:
+            exported = jax.export.deserialize(bytearray(path.read_bytes()))
+        except Exception:  # a file cut short or written by another version: export it again
+            _LOG.debug("discarding the unreadable trace %s", path)
+    if exported is None:
+        try:
+            exported = _export(fn, leaves, treedef, avals)
+            blob = exported.serialize()
+        except Exception as error:  # noqa: BLE001 - any failure keeps to filter_jit
+            _LOG.debug("%s is traced as usual: %s", _library_name(fn), error)
+            _refused.add(key)
+            _kept(refused, b"")
+            return None
+        _kept(path, blob)
+        # What a later process loads: serialising drops the outputs' weak types, for one.
+        exported = jax.export.deserialize(blob)
+    _loaded[key] = jax.jit(_named_as(fn, exported.call))
+    return _loaded[key]
+
+
+def _kept(path: pathlib.Path, data: bytes) -> None:
+    """Write `path` whole or not at all (a process that reads it meanwhile sees the old file or
+    none); a folder that cannot be written keeps nothing, and the call goes on."""
+    partial = path.with_suffix(f".{os.getpid()}-{threading.get_ident()}.partial")
+    try:
+        partial.write_bytes(data)
+        os.replace(partial, path)
+    except OSError as error:
+        _LOG.debug("cannot keep %s: %s", path, error)
+
+
+def persistent_jit(fn: Callable) -> Callable:
+    """`equinox.filter_jit(fn)` whose traces are kept in `directory` (see the module's text).
+
+    `fn` takes positional arguments (pytrees of arrays and static values) and returns a pytree
+    of arrays made of tuples, lists and dicts; other outputs keep to filter_jit.
+    """
+    jitted = eqx.filter_jit(fn)
+
+    @functools.wraps(fn)
+    def call(*args):
+        if directory is None:
+            return jitted(*args)
+        leaves, treedef = jax.tree.flatten(args)
+        key, avals = _key(fn, leaves, treedef)
+        run = None if key is None else _loaded.get(key)
+        if key is not None and run is None:
+            run = _loaded_or_exported(key, fn, leaves, treedef, avals)
+        if run is None:
+            return jitted(*args)
+        return run(*[leaf for leaf, aval in zip(leaves, avals, strict=True) if aval is not None])
+
+    call.lower = jitted.lower  # what filter_jit lowers, for a look at its module
+    return call

@@ -1,0 +1,113 @@
+"""Traces kept across processes (`spherejax._trace_cache`): a later process loads a solve's trace
+instead of tracing it, and gets the same bits; a trace is named only by what fixes it."""
+
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import spherejax as sj
+from spherejax import _solve, _trace_cache
+
+# Prints a solve's end to the last bit and the functions it exported (traced and kept): with the
+# traces kept in argv[1], or (argv[2] == "off") with the compilation cache only.
+SCRIPT = """
+import sys
+import jax
+jax.config.update("jax_enable_x64", True)
+import spherejax as sj
+from spherejax import _trace_cache
+exported = []
+export = _trace_cache._export
+_trace_cache._export = lambda *args: exported.append(args) or export(*args)
+sj.runtime.use_compilation_cache(sys.argv[1])
+if sys.argv[2] == "off":
+    _trace_cache.use_directory(None)
+case = sj.cases.special_case(6)
+traj = sj.simulate(case.model, case.y0, 20.0, num_points=11)
+print(traj.message.split(":")[0], float(traj.t_end).hex(), [float(v).hex() for v in traj.ys[-1]])
+print(sorted(args[0].__name__ for args in exported))
+"""
+
+
+def test_a_later_process_loads_the_solve_and_gets_the_same_bits(tmp_path):
+    def run(traces: str) -> list[str]:
+        argv = [sys.executable, "-c", SCRIPT, str(tmp_path), traces]
+        out = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr[-3000:]
+        return out.stdout.splitlines()
+
+    first, second, untraced = run("on"), run("on"), run("off")
+    assert first[0].startswith("SINGULAR at t = 13.4997")
+    assert first[1] == "['initial_statuses', 'solve_batch']"
+    assert second[1] == untraced[1] == "[]"
+    assert first[0] == second[0] == untraced[0]
+    assert list((tmp_path / "spherejax-traces").glob("*.jaxexport"))
+
+
+def _key(fn, *args):
+    leaves, treedef = jax.tree.flatten(args)
+    return _trace_cache._key(fn, leaves, treedef)[0]
+
+
+def test_a_trace_is_named_by_structure_shapes_and_static_values_never_by_a_users_code():
+    case = sj.cases.special_case(6)
+    batch = jnp.asarray([case.y0])
+    key = _key(_solve.initial_statuses, case.model, {}, batch)
+    assert key is not None
+    # Other parameter values share the trace; another static value or shape does not.
+    other = sj.RollingSphere(sj.PowerSurface(a=2.0, h=0.5, n=-1.0), k=0.2, g=3.0)
+    assert _key(_solve.initial_statuses, other, {}, batch) == key
+    marble = sj.RollingSphere(case.model.surface, k=0.4, g=1.0, rolling="marble")
+    assert _key(_solve.initial_statuses, marble, {}, batch) != key
+    assert _key(_solve.initial_statuses, case.model, {}, jnp.stack([batch[0]] * 2)) != key
+    assert _key(_solve.initial_statuses, case.model, {}, batch.astype(jnp.float32)) != key
+    # A user's function (whose code a name does not fix) and a tracer keep to filter_jit.
+    profile = sj.RollingSphere(sj.FunctionSurface(lambda rho, p: -1.0 / rho, ()), k=0.4)
+    assert _key(_solve.initial_statuses, profile, {}, batch) is None
+    jax.jit(lambda y: assert_unnamed(_key(_solve.initial_statuses, case.model, {}, y)))(batch)
+
+
+def assert_unnamed(key):
+    assert key is None
+
+
+def test_an_unreadable_trace_is_exported_again_and_a_refused_one_is_traced_as_usual(
+    tmp_path, monkeypatch
+):
+    monkeypatch.setattr(_trace_cache, "directory", tmp_path)
+    monkeypatch.setattr(_trace_cache, "_loaded", {})
+    case = sj.cases.special_case(6)
+    batch = jnp.asarray([case.y0])
+    expected = jax.tree.map(np.asarray, _solve.initial_statuses(case.model, {}, batch))
+    (kept,) = tmp_path.glob("*.jaxexport")
+    kept.write_bytes(b"cut short")
+    _trace_cache._loaded.clear()
+    again = _solve.initial_statuses(case.model, {}, batch)
+    jax.tree.map(np.testing.assert_array_equal, again, expected)
+    assert kept.stat().st_size > 1000
+    # A trace jax.export cannot write (one holding a host callback) is marked, and traced.
+    _trace_cache._loaded.clear()
+    kept.unlink()
+
+    def cannot_export(*args):
+        raise ValueError("Cannot serialize code with custom calls")
+
+    monkeypatch.setattr(_trace_cache, "_export", cannot_export)
+    traced = _solve.initial_statuses(case.model, {}, batch)
+    jax.tree.map(np.testing.assert_array_equal, traced, expected)
+    assert list(tmp_path.glob("*.refused")) and not list(tmp_path.glob("*.jaxexport"))
+
+
+@pytest.mark.parametrize(
+    ("value", "named"),
+    [((1, 1.0, True, "x", None), True), (jnp.sin, True), (np.float64, True),
+     (lambda x: x, False), (print, True), (sj.PowerSurface, True), (object(), False)],
+)  # fmt: skip
+def test_static_values_are_named_only_when_a_library_fixes_them(value, named):
+    from spherejax._fingerprint import named_description
+
+    assert (named_description(value) is not None) == named
