@@ -13,7 +13,7 @@ import spherejax as sj
 from spherejax import _solve, _trace_cache
 
 # Prints a solve's end to the last bit and the functions it exported (traced and kept): with the
-# traces kept in argv[1], or (argv[2] == "off") with the compilation cache only.
+# traces kept in argv[1], or (argv[2] == "off") with the compiled functions kept only.
 SCRIPT = """
 import sys
 import jax
@@ -23,9 +23,8 @@ from spherejax import _trace_cache
 exported = []
 export = _trace_cache._export
 _trace_cache._export = lambda *args: exported.append(args) or export(*args)
-sj.runtime.use_compilation_cache(sys.argv[1])
-if sys.argv[2] == "off":
-    _trace_cache.use_directory(None)
+sj.runtime.use_compilation_cache()  # the suite's, so that only the tracing is new
+_trace_cache.use_directory(None if sys.argv[2] == "off" else sys.argv[1])
 case = sj.cases.special_case(6)
 traj = sj.simulate(case.model, case.y0, 20.0, num_points=11)
 print(traj.message.split(":")[0], float(traj.t_end).hex(), [float(v).hex() for v in traj.ys[-1]])
@@ -45,7 +44,7 @@ def test_a_later_process_loads_the_solve_and_gets_the_same_bits(tmp_path):
     assert first[1] == "['initial_statuses', 'solve_batch']"
     assert second[1] == untraced[1] == "[]"
     assert first[0] == second[0] == untraced[0]
-    assert list((tmp_path / "spherejax-traces").glob("*.jaxexport"))
+    assert len(list(tmp_path.glob("*.jaxexport"))) == 2
 
 
 def _key(fn, *args):
