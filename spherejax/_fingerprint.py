@@ -63,10 +63,16 @@ def _describe(value, seen: set[int], named_only: bool = False) -> str:
     if name is not None and not (named_only and "<" in name):  # a closure names no values
         return name
     if named_only:
-        text = repr(value)
-        if callable(value) or _library_name(type(value)) is None or _ADDRESS.search(text):
+        cls, text = _library_name(type(value)), repr(value)
+        if callable(value) or cls is None or _ADDRESS.search(text):
             raise UnfingerprintableError(f"{text} is not named by a library")
-        return f"{_library_name(type(value))}:{text}"
+        if dataclasses.is_dataclass(value):  # an equinox module prints its arrays' shapes only
+            fields = (
+                f"{f.name}={describe(getattr(value, f.name, None))}"
+                for f in dataclasses.fields(value)
+            )
+            return f"{cls}(" + ",".join(fields) + ")"
+        return f"{cls}:{text}"
     if isinstance(value, functools.partial):
         parts = (value.func, value.args, value.keywords)
         return "partial(" + ",".join(describe(p) for p in parts) + ")"

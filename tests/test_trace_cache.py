@@ -104,9 +104,19 @@ def test_an_unreadable_trace_is_exported_again_and_a_refused_one_is_traced_as_us
 @pytest.mark.parametrize(
     ("value", "named"),
     [((1, 1.0, True, "x", None), True), (jnp.sin, True), (np.float64, True),
-     (lambda x: x, False), (print, True), (sj.PowerSurface, True), (object(), False)],
+     (lambda x: x, False), (print, True), (sj.PowerSurface, True), (object(), False),
+     (sj.PowerSurface(a=1.0, h=0.0, n=2.0), True)],
 )  # fmt: skip
 def test_static_values_are_named_only_when_a_library_fixes_them(value, named):
     from spherejax._fingerprint import named_description
 
     assert (named_description(value) is not None) == named
+
+
+def test_a_static_module_is_named_by_its_arrays_values_not_by_what_it_prints():
+    from spherejax._fingerprint import named_description
+
+    one, two = sj.PowerSurface(a=1.0, h=0.0, n=2.0), sj.PowerSurface(a=2.0, h=0.0, n=2.0)
+    assert repr(one) == repr(two)  # equinox prints f64[] for each
+    assert named_description(one) != named_description(two)
+    assert named_description(one) == named_description(sj.PowerSurface(a=1.0, h=0.0, n=2.0))
