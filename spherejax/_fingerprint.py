@@ -57,6 +57,9 @@ def _describe(value, seen: set[int], named_only: bool = False) -> str:
     if isinstance(value, dict):
         items = sorted((repr(k), describe(v)) for k, v in value.items())
         return "dict(" + ",".join(f"{k}:{v}" for k, v in items) + ")"
+    if isinstance(value, jax.sharding.Mesh):  # callable (a context), named by its devices
+        devices = ",".join(f"{device.platform}:{device.id}" for device in value.devices.flat)
+        return f"Mesh({devices};{value.axis_names};{value.axis_types})"
     if isinstance(value, types.ModuleType) and not named_only:
         return f"module {value.__name__}"
     name = _library_name(value) if callable(value) else None

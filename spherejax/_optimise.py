@@ -22,6 +22,7 @@ from tqdm.auto import tqdm
 from ._abstract_model import AbstractModel
 from ._cacheable import cacheable
 from ._params import get_parameter, with_parameters
+from ._trace_cache import persistent_jit
 
 K_RANGE = (0.0, 2.0 / 3.0)
 _POSITIVE_ROOTS = ("m", "g", "mu_static", "rolling_resistance", "resistance_speed", "drag")
@@ -141,46 +142,67 @@ def _with_no_aux(u, residuals):
 
 
 @cacheable
-@eqx.filter_jit
-def _lm_init(solver, residuals, u0):
+@persistent_jit
+def _lm_run(solver, residuals, u0, steps: int):
+    """Up to `steps` steps of `solver` from u0, in one compiled loop, so that its trace is kept
+    across processes (the solver's state, which holds a traced function, never leaves it).
+
+    Returns (u, steps taken, done, converged, finite, loss history NaN-padded to `steps`); a step
+    that leaves u non-finite ends the loop with u before it, and is not counted.
+    """
     f_struct, aux_struct = jax.eval_shape(_with_no_aux, u0, residuals)
-    return solver.init(_with_no_aux, u0, residuals, _LM_OPTIONS, f_struct, aux_struct, frozenset())
+    state = solver.init(_with_no_aux, u0, residuals, _LM_OPTIONS, f_struct, aux_struct, frozenset())
+    state, static = eqx.partition(state, eqx.is_array)  # the loop carries arrays only
 
+    def running(carry):
+        _, _, i, done, _, finite, _ = carry
+        return (i < steps) & ~done & finite
 
-@cacheable
-@eqx.filter_jit
-def _lm_step(solver, residuals, u, state):
-    u, state, _ = solver.step(_with_no_aux, u, residuals, _LM_OPTIONS, state, frozenset())
-    done, result = solver.terminate(_with_no_aux, u, residuals, _LM_OPTIONS, state, frozenset())
-    return u, state, done, result, 0.5 * jnp.sum(state.f_info.residual**2)
+    def step(carry):
+        u, state, i, _, _, _, history = carry
+        state = eqx.combine(state, static)
+        new_u, state, _ = solver.step(_with_no_aux, u, residuals, _LM_OPTIONS, state, frozenset())
+        done, result = solver.terminate(
+            _with_no_aux, new_u, residuals, _LM_OPTIONS, state, frozenset()
+        )
+        finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(new_u)]))
+        loss = 0.5 * jnp.sum(state.f_info.residual**2)
+        u = jax.tree.map(lambda new, old: jnp.where(finite, new, old), new_u, u)
+        history = jnp.where(finite, history.at[i].set(loss), history)
+        converged = result == optx.RESULTS.successful
+        state = eqx.filter(state, eqx.is_array)
+        return u, state, i + finite.astype(i.dtype), done & finite, converged, finite, history
+
+    start = (u0, state, jnp.asarray(0), jnp.asarray(False), jnp.asarray(False),
+             jnp.asarray(True), jnp.full(steps, jnp.nan))  # fmt: skip
+    u, _, taken, done, converged, finite, history = jax.lax.while_loop(running, step, start)
+    return u, taken, done, converged, finite, history
 
 
 def levenberg_marquardt(
     residuals: eqx.Module, u0: dict, *, steps: int, rtol: float, atol: float, progress: bool
 ) -> OptimiseOutcome:
-    """optimistix Levenberg-Marquardt, driven step by step for a history and a progress bar.
+    """optimistix Levenberg-Marquardt, stepped in one compiled loop that records the loss.
 
     `residuals` is a callable pytree u -> residual vector (its data are leaves, not constants),
-    so a second fit of a model of the same structure reuses the compiled step. The Jacobian is
-    forward mode (a few parameters against many residuals).
+    so a second fit of a model of the same structure reuses the compiled loop. The Jacobian is
+    forward mode (a few parameters against many residuals). The progress bar advances once, by
+    the steps taken, when the loop ends.
     """
     solver = optx.LevenbergMarquardt(rtol=rtol, atol=atol)
-    state = _lm_init(solver, residuals, u0)
-    u, history = u0, []
     with _progress(steps, progress, "fit (Levenberg-Marquardt)") as bar:
-        for i in range(steps):
-            new_u, state, done, result, loss = _lm_step(solver, residuals, u, state)
-            if not all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(new_u)):
-                reason = "the optimiser produced a non-finite step"
-                return OptimiseOutcome(u, history, i, False, reason)
-            u = new_u
-            history.append(float(loss))
-            bar.update(1)
-            bar.set_postfix(loss=f"{float(loss):.3e}")
-            if bool(done):
-                ok = result == optx.RESULTS.successful
-                reason = "converged" if ok else "the optimiser stopped without converging"
-                return OptimiseOutcome(u, history, i + 1, bool(ok), reason)
+        u, taken, done, converged, finite, history = _lm_run(solver, residuals, u0, steps)
+        taken = int(taken)
+        history = [float(loss) for loss in np.asarray(history)[:taken]]
+        bar.update(taken)
+        if history:
+            bar.set_postfix(loss=f"{history[-1]:.3e}")
+    if not bool(finite):
+        return OptimiseOutcome(u, history, taken, False, "the optimiser produced a non-finite step")
+    if bool(done):
+        ok = bool(converged)
+        reason = "converged" if ok else "the optimiser stopped without converging"
+        return OptimiseOutcome(u, history, taken, ok, reason)
     return OptimiseOutcome(u, history, steps, False, f"no convergence within {steps} steps")
 
 

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._abstract_model import AbstractModel
-from ._cacheable import diffrax_input_checks_skipped
+from ._cacheable import cacheable, diffrax_input_checks_skipped
 from ._checks import concrete_values
 from ._events import (
     DOMAIN_EDGE_STOP,
@@ -284,9 +284,15 @@ def initial_statuses(model, params, y0s):
     return jax.vmap(lambda p, y: initial_status(with_parameters(model, p), y))(params, y0s)
 
 
+@cacheable
 @persistent_jit
 def solve_batch(model, params, y0s, initial, initial_index, ts, t0, t1, options, events):
     """Solve each element that may start; the others keep their initial status, stopped at t0.
+
+    A forward derivative (`jax.jvp`, `ForwardMode`) through an event's time is traced without
+    a raising linear solve (`cacheable`): it holds no host callback, so JAX's persistent cache
+    keeps it, and a grazing stop gives that element a non-finite tangent instead of failing
+    the whole batch.
 
     Element i uses `model` with the parameters `params[path][i]` (none for `simulate`).
     Elements that cannot start are replaced by one that can for the solve, so that they cost no

@@ -14,6 +14,7 @@ from . import analysis
 from ._model import RollingSphere
 from ._params import with_parameters
 from ._status import OUTCOME_WORDS, Status
+from ._trace_cache import persistent_jit
 
 MOTIONS = {
     analysis.Motion.BOUND: "bound",
@@ -26,6 +27,14 @@ MOTIONS = {
 def conservative(model) -> bool:
     """Whether the model conserves energy (no drag, no rolling resistance)."""
     return model.drag is None and model.rolling_resistance is None
+
+
+@persistent_jit
+def _motions(model: RollingSphere, params: dict, y0s: jax.Array) -> jax.Array:
+    """`analysis.classify` of each row. Rows that reached t1 started from valid states, so
+    classify's check of y0 (a host callback under vmap, which JAX's persistent cache refuses)
+    is not needed."""
+    return jax.vmap(lambda p, y: analysis._motion(with_parameters(model, p), y))(params, y0s)
 
 
 def sweep_outcomes(model, result) -> np.ndarray:
@@ -43,10 +52,6 @@ def sweep_outcomes(model, result) -> np.ndarray:
     if isinstance(model, RollingSphere) and conservative(model) and reached.any():
         rows = np.flatnonzero(reached)
         params = {path: values[rows] for path, values in result.params.items()}
-        # Rows that reached t1 started from valid states, so classify's check of y0 (a host
-        # callback under vmap, which JAX's persistent cache refuses) is not needed.
-        codes = jax.jit(jax.vmap(lambda p, y: analysis._motion(with_parameters(model, p), y)))(
-            params, jnp.asarray(result.y0[rows], dtype=float)
-        )
+        codes = _motions(model, params, jnp.asarray(result.y0[rows], dtype=float))
         labels[rows] = [MOTIONS[analysis.Motion(int(code))] for code in np.asarray(codes)]
     return labels.astype(str)

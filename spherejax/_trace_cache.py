@@ -130,7 +130,10 @@ def _export(fn: Callable, leaves: list, treedef, avals: list):
         ]
         return fn(*jax.tree.unflatten(treedef, full))
 
-    return jax.export.export(jax.jit(_named_as(fn, flat)))(
+    # Only the jax and jaxlib that exported a trace load it (their versions are in its key), so
+    # custom calls without a guarantee across versions (LAPACK's QR, for one) are allowed.
+    every_custom_call = jax.export.DisabledSafetyCheck.custom_call("ALL")
+    return jax.export.export(jax.jit(_named_as(fn, flat)), disabled_checks=[every_custom_call])(
         *[aval for aval in avals if aval is not None]
     )
 
@@ -194,6 +197,11 @@ def persistent_jit(fn: Callable) -> Callable:
         run = None if key is None else _loaded.get(key)
         if key is not None and run is None:
             run = _loaded_or_exported(key, fn, leaves, treedef, avals)
+        if key is None:
+            _LOG.debug(
+                "%s is traced as usual: its arguments hold a tracer or code no library names",
+                fn.__qualname__,
+            )
         if run is None:
             return jitted(*args)
         return run(*[leaf for leaf, aval in zip(leaves, avals, strict=True) if aval is not None])

@@ -4,11 +4,12 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optimistix as optx
 import pytest
 
 import spherejax as sj
 from spherejax import fit
-from spherejax._optimise import Parametrisation
+from spherejax._optimise import Parametrisation, levenberg_marquardt
 from spherejax._types import STATE_NAMES
 
 TARGET = sj.kepler.KeplerOrbit(10.0, 0.3, 1.0)
@@ -152,6 +153,37 @@ def test_step_limit_is_reported():
     result = sj.fit.fit_to_orbit(steep, TARGET.periapsis_state(), TARGET, steps=2, **ONE_REVOLUTION)
     assert not result.converged and result.message == "no convergence within 2 steps"
     assert np.isfinite(result.loss) and np.all(np.isfinite(result.y0))
+
+
+class _Rosenbrock(eqx.Module):
+    scale: jax.Array
+
+    def __call__(self, u):
+        return jnp.stack([self.scale * (u["y"] - u["x"] ** 2), 1.0 - u["x"]])
+
+
+def test_the_compiled_loop_takes_optimistixs_steps_and_records_each_loss():
+    """The loop against optimistix's own least_squares from the same start: the same number of
+    steps and the same minimum (1, 1); the history holds one loss per step, never rising, and a
+    step limit cuts it there."""
+    residuals, u0 = _Rosenbrock(jnp.asarray(10.0)), {"x": jnp.asarray(-1.2), "y": jnp.asarray(1.0)}
+    tolerances = dict(rtol=1e-10, atol=1e-12)
+    solution = optx.least_squares(
+        lambda u, _: residuals(u), optx.LevenbergMarquardt(**tolerances), u0, max_steps=100,
+        throw=False,
+    )  # fmt: skip
+    out = levenberg_marquardt(residuals, u0, steps=100, progress=False, **tolerances)
+    assert out.converged and out.reason == "converged"
+    assert out.steps == int(solution.stats["num_steps"]) == len(out.history)
+    for name in u0:
+        np.testing.assert_allclose(out.u[name], solution.value[name], rtol=1e-12)
+        np.testing.assert_allclose(out.u[name], 1.0, rtol=1e-10)
+    assert np.all(np.diff(out.history) <= 0) and out.history[-1] < 1e-20
+    # optimistix's first step evaluates the start, so the history begins with its loss.
+    assert out.history[0] == pytest.approx(0.5 * float(jnp.sum(residuals(u0) ** 2)), rel=1e-12)
+    short = levenberg_marquardt(residuals, u0, steps=3, progress=False, **tolerances)
+    assert not short.converged and short.reason == "no convergence within 3 steps"
+    assert short.steps == 3 and short.history == out.history[:3]
 
 
 def test_refuses_bad_selections():

@@ -51,9 +51,13 @@ def _assert_same(result, reference, exact=True):
 
 
 def _run_child(code: str, *args: str, devices: int = 1, prelude: str = "") -> subprocess.Popen:
-    """Run the setup and then `code` in a fresh Python with `devices` host devices."""
+    """Run the setup and then `code` in a fresh Python with `devices` host devices, sharing the
+    suite's compiled functions (JAX's persistent cache)."""
     env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}")
-    header = f"import jax\njax.config.update('jax_enable_x64', True)\n{prelude}\n"
+    header = (
+        f"import jax\njax.config.update('jax_enable_x64', True)\n{prelude}\n"
+        "from spherejax import runtime\nruntime.use_compilation_cache()\n"
+    )
     return subprocess.Popen(
         [sys.executable, "-c", header + SWEEP_SETUP + textwrap.dedent(code), *args],
         env=env,

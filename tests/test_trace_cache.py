@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from jax.sharding import Mesh
 
 import spherejax as sj
 from spherejax import _solve, _trace_cache
@@ -111,6 +112,16 @@ def test_static_values_are_named_only_when_a_library_fixes_them(value, named):
     from spherejax._fingerprint import named_description
 
     assert (named_description(value) is not None) == named
+
+
+def test_a_mesh_is_named_by_its_devices_and_axes():
+    from spherejax._fingerprint import named_description
+
+    devices = np.array(jax.devices()[:1])
+    batch, other = Mesh(devices, ("batch",)), Mesh(devices, ("rows",))
+    assert named_description(batch) == named_description(Mesh(devices, ("batch",)))
+    assert named_description(batch) != named_description(other)
+    assert f"{devices[0].platform}:{devices[0].id}" in named_description(batch)
 
 
 def test_a_static_module_is_named_by_its_arrays_values_not_by_what_it_prints():
