@@ -377,5 +377,13 @@ def animate(traj: Trajectory, path, frames: int = 150, fps: int = 25) -> Figure:
         ax.set_title(f"t = {times[i]:.2f} s", fontsize="medium")
         return ball, trail
 
-    animation.FuncAnimation(fig, update, frames=frames, blit=False).save(path, writer=writer)
+    # Lay the figure out once, on the first frame, and keep that layout (titles of one width):
+    # with a layout engine, every frame is laid out and drawn twice, which took twice as long.
+    update(0)
+    fig.draw_without_rendering()
+    fig.set_layout_engine(None)
+    with writer.saving(fig, path, dpi=fig.dpi):
+        for i in range(frames):
+            update(i)
+            writer.grab_frame()
     return fig
