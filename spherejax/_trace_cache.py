@@ -194,14 +194,13 @@ def persistent_jit(fn: Callable) -> Callable:
             return jitted(*args)
         leaves, treedef = jax.tree.flatten(args)
         key, avals = _key(fn, leaves, treedef)
-        run = None if key is None else _loaded.get(key)
-        if key is not None and run is None:
-            run = _loaded_or_exported(key, fn, leaves, treedef, avals)
         if key is None:
             _LOG.debug(
                 "%s is traced as usual: its arguments hold a tracer or code no library names",
                 fn.__qualname__,
             )
+            return jitted(*args)
+        run = _loaded.get(key) or _loaded_or_exported(key, fn, leaves, treedef, avals)
         if run is None:
             return jitted(*args)
         return run(*[leaf for leaf, aval in zip(leaves, avals, strict=True) if aval is not None])

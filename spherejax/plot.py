@@ -375,7 +375,6 @@ def animate(traj: Trajectory, path, frames: int = 150, fps: int = 25) -> Figure:
         trail.set_data_3d(*(c[start : i + 1] for c in position))
         ball.set_data_3d(*(c[i : i + 1] for c in position))
         ax.set_title(f"t = {times[i]:.2f} s", fontsize="medium")
-        return ball, trail
 
     # Lay the figure out once, on the first frame, and keep that layout (titles of one width):
     # with a layout engine, every frame is laid out and drawn twice, which took twice as long.
