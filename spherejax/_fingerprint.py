@@ -1,10 +1,13 @@
-"""A fingerprint of a sweep's inputs, so that a store resumes only its own sweep.
+"""A fingerprint of a sweep's inputs, so that a store resumes only its own sweep, and the
+descriptions that name a kept trace (`_trace_cache`).
 
 The model's arrays are hashed by value. Its static callables (the function of a FunctionSurface
 or a HeightField) are hashed by what they compute: their qualified name, their byte code and
 constants (nested functions included), their defaults, the values their closure captures and the
-globals they read. A callable whose behaviour cannot be pinned down that way (an object with no
-stable description) makes the sweep unfingerprintable: it cannot resume, and says so.
+globals they and their nested functions read. A callable whose behaviour cannot be pinned down
+that way (an object with no stable description) makes the sweep unfingerprintable: it cannot
+resume, and says so. A trace is named more strictly (`named_description`): every module a
+function reads must be a library's, and every object a library's type.
 """
 
 import dataclasses
@@ -38,9 +41,10 @@ class UnfingerprintableError(ValueError):
 
 
 def _describe(value, seen: set[int], named_only: bool = False) -> str:
-    """A stable description of a value a function depends on (never an address). With
-    `named_only`, a value that holds code outside LIBRARIES (a user's function or class, a
-    closure, an object of a user's type) is unfingerprintable rather than hashed."""
+    """A stable description of a value a function depends on (never an address). A function is
+    described by what it computes (`_function`). With `named_only`, a value whose behaviour
+    that cannot pin down (a module outside LIBRARIES, an object or class of a user's type) is
+    unfingerprintable rather than described by its text."""
 
     def describe(item) -> str:
         return _describe(item, seen, named_only)
@@ -60,11 +64,20 @@ def _describe(value, seen: set[int], named_only: bool = False) -> str:
     if isinstance(value, jax.sharding.Mesh):  # callable (a context), named by its devices
         devices = ",".join(f"{device.platform}:{device.id}" for device in value.devices.flat)
         return f"Mesh({devices};{value.axis_names};{value.axis_types})"
-    if isinstance(value, types.ModuleType) and not named_only:
+    if isinstance(value, types.ModuleType):
+        if named_only and value.__name__.split(".")[0] not in LIBRARIES | {"math"}:
+            raise UnfingerprintableError(f"module {value.__name__} is not a library")
         return f"module {value.__name__}"
     name = _library_name(value) if callable(value) else None
-    if name is not None and not (named_only and "<" in name):  # a closure names no values
+    if name is not None and "<" not in name:  # a library's closure is described by its values
         return name
+    if isinstance(value, functools.partial):
+        parts = (value.func, value.args, value.keywords)
+        return "partial(" + ",".join(describe(p) for p in parts) + ")"
+    if isinstance(value, types.FunctionType):
+        return _function(value, seen, named_only)
+    if isinstance(value, types.CodeType):
+        return _code(value, seen, named_only)
     if named_only:
         cls, text = _library_name(type(value)), repr(value)
         if callable(value) or cls is None or _ADDRESS.search(text):
@@ -76,13 +89,6 @@ def _describe(value, seen: set[int], named_only: bool = False) -> str:
             )
             return f"{cls}(" + ",".join(fields) + ")"
         return f"{cls}:{text}"
-    if isinstance(value, functools.partial):
-        parts = (value.func, value.args, value.keywords)
-        return "partial(" + ",".join(describe(p) for p in parts) + ")"
-    if isinstance(value, types.FunctionType):
-        return _function(value, seen)
-    if isinstance(value, types.CodeType):
-        return _code(value, seen)
     if hasattr(value, "__wrapped__"):  # jax.jit and functools.wraps keep the original
         return "wrapped " + describe(value.__wrapped__)
     if isinstance(value, (types.BuiltinFunctionType, type)) or callable(value):
@@ -97,32 +103,43 @@ def _describe(value, seen: set[int], named_only: bool = False) -> str:
 
 
 def named_description(value) -> str | None:
-    """A description of a static value that names everything it holds: plain values, arrays
-    (by value) and the functions, classes and objects of LIBRARIES; None for a value that holds
-    a user's code, which only its behaviour, not a name, could describe."""
+    """A description of a static value that pins down everything it holds: plain values, arrays
+    (by value), the functions, classes and objects of LIBRARIES, and functions described by their
+    code, closures and the globals they read, each of those pinned down the same way; None for a
+    value that holds anything else (a user's class or object, a module outside LIBRARIES)."""
     try:
         return _describe(value, set(), named_only=True)
     except UnfingerprintableError:
         return None
 
 
-def _code(code: types.CodeType, seen: set[int]) -> str:
-    consts = ",".join(_describe(c, seen) for c in code.co_consts)
+def _code(code: types.CodeType, seen: set[int], named_only: bool) -> str:
+    consts = ",".join(_describe(c, seen, named_only) for c in code.co_consts)
     return f"code {code.co_name}:{code.co_code.hex()}:{consts}:{code.co_names}"
 
 
-def _function(fn: types.FunctionType, seen: set[int]) -> str:
+def _global_names(code: types.CodeType) -> set[str]:
+    """The names `code` and the functions nested in it may read as globals (attribute names
+    among them, which a lookup in the globals skips)."""
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            names |= _global_names(const)
+    return names
+
+
+def _function(fn: types.FunctionType, seen: set[int], named_only: bool) -> str:
     if id(fn) in seen:  # recursion, or a function reached twice
         return f"function {fn.__module__}.{fn.__qualname__}"
     seen.add(id(fn))
-    parts = [f"function {fn.__module__}.{fn.__qualname__}", _code(fn.__code__, seen)]
-    parts.append(_describe(fn.__defaults__, seen))
-    parts.append(_describe(fn.__kwdefaults__, seen))
+    parts = [f"function {fn.__module__}.{fn.__qualname__}", _code(fn.__code__, seen, named_only)]
+    parts.append(_describe(fn.__defaults__, seen, named_only))
+    parts.append(_describe(fn.__kwdefaults__, seen, named_only))
     for cell in fn.__closure__ or ():
-        parts.append(_describe(cell.cell_contents, seen))
-    for name in fn.__code__.co_names:  # the globals it reads (attribute names are skipped)
+        parts.append(_describe(cell.cell_contents, seen, named_only))
+    for name in sorted(_global_names(fn.__code__)):  # the globals it and its nested code read
         if name in fn.__globals__:
-            parts.append(f"{name}={_describe(fn.__globals__[name], seen)}")
+            parts.append(f"{name}={_describe(fn.__globals__[name], seen, named_only)}")
     return "|".join(parts)
 
 

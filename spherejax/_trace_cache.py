@@ -8,12 +8,16 @@ arguments, exports it (`jax.export`, a StableHLO module) into `directory`, and e
 process loads that module instead of tracing. Both then compile the same module, so their
 results agree to the last bit.
 
-A call keeps to filter_jit (traced as usual, nothing written) where a trace could not be named
-safely: under a transformation (a tracer among the arguments, as in `jax.grad` of `simulate`),
-with arrays on a device other than the first, or with a static argument whose value has no
-stable text (a user's function or object, a closure). A trace is named by the function, the
-structure of its arguments with their static values, the shapes and types of its arrays, the
-source of spherejax, the versions of the libraries it traces through and JAX's settings.
+A trace is named by the function, the structure of its arguments with their static values, the
+shapes and types of its arrays, the source of spherejax, the versions of Python and of the
+libraries it traces through, and JAX's settings. A user's function among the static values (a
+FunctionSurface's, a HeightField's, an event) is named by what it computes, as a sweep's store
+names it (`_fingerprint`): its code, closure, defaults and the globals it reads, so two
+processes that define the same function share its trace and an edited one gets its own. A call
+keeps to filter_jit (traced as usual, nothing written) where a trace could not be named safely:
+under a transformation (a tracer among the arguments, as in `jax.grad` of `simulate`), with
+arrays on a device other than the first, or with a static value that nothing pins down (an
+object of a user's class, a function that reads a module outside the libraries).
 """
 
 import functools
@@ -22,6 +26,7 @@ import importlib.metadata
 import logging
 import os
 import pathlib
+import platform
 import threading
 from collections.abc import Callable
 
@@ -51,8 +56,8 @@ def use_directory(path: os.PathLike | None) -> None:
 
 @functools.cache
 def _fingerprint() -> str:
-    """spherejax's source, the traced libraries' versions and the settings that change a trace."""
-    digest = hashlib.sha256()
+    """Python's version, spherejax's source and the traced libraries' versions."""
+    digest = hashlib.sha256(f"python={platform.python_version()};".encode())
     package = pathlib.Path(__file__).parent
     for source in sorted(package.glob("*.py")):
         digest.update(source.name.encode() + source.read_bytes())
@@ -86,14 +91,23 @@ def _structure(treedef) -> str | None:
 
 
 def _aval(leaf) -> jax.ShapeDtypeStruct | None:
-    """The abstract value jit would trace an array leaf with; None for a tracer or an array
-    placed anywhere but on the default device."""
+    """The abstract value jit would trace an array leaf with: its sharding too where it is split
+    over every device of this one process (a sweep's rows); None for a tracer or an array placed
+    anywhere else."""
     if isinstance(leaf, jax.core.Tracer):
         return None
     if isinstance(leaf, jax.Array):
-        if leaf.sharding.device_set != {jax.devices()[0]} or jax.config.jax_default_device:
+        sharding = leaf.sharding
+        if jax.config.jax_default_device:
             return None
-        return jax.ShapeDtypeStruct(leaf.shape, leaf.dtype, weak_type=leaf.weak_type)
+        if sharding.device_set == {jax.devices()[0]}:
+            return jax.ShapeDtypeStruct(leaf.shape, leaf.dtype, weak_type=leaf.weak_type)
+        split = isinstance(sharding, jax.sharding.NamedSharding) and jax.process_count() == 1
+        if not split or sharding.device_set != set(jax.devices()):
+            return None
+        return jax.ShapeDtypeStruct(
+            leaf.shape, leaf.dtype, weak_type=leaf.weak_type, sharding=sharding
+        )
     return jax.ShapeDtypeStruct(np.shape(leaf), jax.dtypes.canonicalize_dtype(leaf.dtype))
 
 
@@ -196,7 +210,7 @@ def persistent_jit(fn: Callable) -> Callable:
         key, avals = _key(fn, leaves, treedef)
         if key is None:
             _LOG.debug(
-                "%s is traced as usual: its arguments hold a tracer or code no library names",
+                "%s is traced as usual: its arguments hold a tracer or a value nothing pins down",
                 fn.__qualname__,
             )
             return jitted(*args)

@@ -6,7 +6,19 @@ import numpy as np
 
 from ._abstract_model import AbstractModel, per_state
 from ._status import STATUS_ATTRS, Status
+from ._trace_cache import persistent_jit
 from ._types import Array, Float, Int
+
+
+@persistent_jit
+def _of_each_state(model: AbstractModel, name: str, ys: Array) -> Array:
+    """The model's method `name` of one state (its `position` (3,), any other a scalar) at each
+    state of `ys` (..., d), compiled in one function (op by op, a trajectory's observables took
+    seconds)."""
+    if name == "position":
+        dim = len(model.state_names)
+        return jnp.vectorize(model.position, signature=f"({dim})->(3)")(ys)
+    return per_state(model, getattr(model, name), ys)
 
 
 class Trajectory(eqx.Module):
@@ -41,20 +53,16 @@ class Trajectory(eqx.Module):
         if name in names:
             return self.ys[..., names.index(name)]
         if name in self.model.observables:  # a model's own observable of one state
-            return self._per_state(getattr(self.model, name))
+            return _of_each_state(self.model, name, self.ys)
         raise AttributeError(
             f"a Trajectory of {type(self.model).__name__} has no {name!r}; its state is "
             f"{', '.join(names)} and its observables are {', '.join(self.model.observables)}."
         )
 
-    def _per_state(self, method) -> Array:
-        return per_state(self.model, method, self.ys)
-
     @property
     def position(self) -> Float[Array, "*batch T 3"]:
         """The centre (x, y, z) at each sample."""
-        dim = len(self.model.state_names)
-        return jnp.vectorize(self.model.position, signature=f"({dim})->(3)")(self.ys)
+        return _of_each_state(self.model, "position", self.ys)
 
     @property
     def x(self) -> Array:
@@ -70,39 +78,39 @@ class Trajectory(eqx.Module):
 
     @property
     def kinetic_energy(self) -> Array:
-        return self._per_state(self.model.kinetic_energy)
+        return _of_each_state(self.model, "kinetic_energy", self.ys)
 
     @property
     def potential_energy(self) -> Array:
-        return self._per_state(self.model.potential_energy)
+        return _of_each_state(self.model, "potential_energy", self.ys)
 
     @property
     def energy(self) -> Array:
-        return self._per_state(self.model.energy)
+        return _of_each_state(self.model, "energy", self.ys)
 
     @property
     def angular_momentum(self) -> Array:
         """L_z = m rho^2 phidot (eq. 19)."""
-        return self._per_state(self.model.angular_momentum)
+        return _of_each_state(self.model, "angular_momentum", self.ys)
 
     @property
     def normal_force(self) -> Array:
         """The physical normal force N = m (a.n + g n_z); negative means the sphere would leave."""
-        return self._per_state(self.model.normal_force)
+        return _of_each_state(self.model, "normal_force", self.ys)
 
     @property
     def normal_force_paper(self) -> Array:
         """The paper's eq. (61): m ((1 + k) a.n + g n_z)."""
-        return self._per_state(self.model.normal_force_paper)
+        return _of_each_state(self.model, "normal_force_paper", self.ys)
 
     @property
     def friction_force(self) -> Array:
         """|f| = k m |a_t|, the static friction that rolling requires."""
-        return self._per_state(self.model.friction_force)
+        return _of_each_state(self.model, "friction_force", self.ys)
 
     @property
     def speed(self) -> Array:
-        return self._per_state(self.model.speed)
+        return _of_each_state(self.model, "speed", self.ys)
 
     @property
     def batched(self) -> bool:

@@ -1,6 +1,8 @@
 """Traces kept across processes (`spherejax._trace_cache`): a later process loads a solve's trace
-instead of tracing it, and gets the same bits; a trace is named only by what fixes it."""
+instead of tracing it, and gets the same bits; a trace is named only by what fixes it, a user's
+function by what it computes."""
 
+import os
 import subprocess
 import sys
 
@@ -13,8 +15,9 @@ from jax.sharding import Mesh
 import spherejax as sj
 from spherejax import _solve, _trace_cache
 
-# Prints a solve's end to the last bit and the functions it exported (traced and kept): with the
-# traces kept in argv[1], or (argv[2] == "off") with the compiled functions kept only.
+# Prints a solve's end and a two-device sweep's to the last bit, and the functions it exported
+# (traced and kept): with the traces kept in argv[1], or (argv[2] == "off") with the compiled
+# functions kept only.
 SCRIPT = """
 import sys
 import jax
@@ -29,6 +32,8 @@ _trace_cache.use_directory(None if sys.argv[2] == "off" else sys.argv[1])
 case = sj.cases.special_case(6)
 traj = sj.simulate(case.model, case.y0, 20.0, num_points=11)
 print(traj.message.split(":")[0], float(traj.t_end).hex(), [float(v).hex() for v in traj.ys[-1]])
+y0s = [case.y0, (0.6, 0.0, 0.0, 0.3)]  # a sweep's rows, split over the two devices
+print([float(v).hex() for v in sj.sweep(case.model, y0s, 5.0, progress=False).final.ravel()])
 print(sorted(args[0].__name__ for args in exported))
 """
 
@@ -36,16 +41,17 @@ print(sorted(args[0].__name__ for args in exported))
 def test_a_later_process_loads_the_solve_and_gets_the_same_bits(tmp_path):
     def run(traces: str) -> list[str]:
         argv = [sys.executable, "-c", SCRIPT, str(tmp_path), traces]
-        out = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+        env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+        out = subprocess.run(argv, capture_output=True, text=True, timeout=300, env=env)
         assert out.returncode == 0, out.stderr[-3000:]
         return out.stdout.splitlines()
 
     first, second, untraced = run("on"), run("on"), run("off")
     assert first[0].startswith("SINGULAR at t = 13.4997")
-    assert first[1] == "['initial_statuses', 'solve_batch']"
-    assert second[1] == untraced[1] == "[]"
-    assert first[0] == second[0] == untraced[0]
-    assert len(list(tmp_path.glob("*.jaxexport"))) == 2
+    assert first[2] == "['_sweep_chunk', 'initial_statuses', 'solve_batch']"
+    assert second[2] == untraced[2] == "[]"
+    assert first[:2] == second[:2] == untraced[:2]
+    assert len(list(tmp_path.glob("*.jaxexport"))) == 3
 
 
 def _key(fn, *args):
@@ -53,7 +59,7 @@ def _key(fn, *args):
     return _trace_cache._key(fn, leaves, treedef)[0]
 
 
-def test_a_trace_is_named_by_structure_shapes_and_static_values_never_by_a_users_code():
+def test_a_trace_is_named_by_structure_shapes_and_static_values():
     case = sj.cases.special_case(6)
     batch = jnp.asarray([case.y0])
     key = _key(_solve.initial_statuses, case.model, {}, batch)
@@ -65,10 +71,46 @@ def test_a_trace_is_named_by_structure_shapes_and_static_values_never_by_a_users
     assert _key(_solve.initial_statuses, marble, {}, batch) != key
     assert _key(_solve.initial_statuses, case.model, {}, jnp.stack([batch[0]] * 2)) != key
     assert _key(_solve.initial_statuses, case.model, {}, batch.astype(jnp.float32)) != key
-    # A user's function (whose code a name does not fix) and a tracer keep to filter_jit.
-    profile = sj.RollingSphere(sj.FunctionSurface(lambda rho, p: -1.0 / rho, ()), k=0.4)
-    assert _key(_solve.initial_statuses, profile, {}, batch) is None
+    # A tracer keeps to filter_jit.
     jax.jit(lambda y: assert_unnamed(_key(_solve.initial_statuses, case.model, {}, y)))(batch)
+
+
+def test_a_users_function_is_named_by_what_it_computes():
+    def key(fn) -> str | None:
+        model = sj.RollingSphere(sj.FunctionSurface(fn, jnp.ones(1)), k=0.4)
+        return _key(_solve.initial_statuses, model, {}, jnp.ones((1, 4)))
+
+    # Two processes (here two namespaces) that define the same function share its trace.
+    source = "def well(rho, p):\n    return -p[0] / rho"
+    first, second = {}, {}
+    exec(source, first)
+    exec(source, second)
+    assert key(first["well"]) is not None and key(first["well"]) == key(second["well"])
+    assert key(lambda rho, p: -p[0] / rho) != key(first["well"])  # another name
+    assert key(lambda rho, p: -2 * p[0] / rho) != key(lambda rho, p: -3 * p[0] / rho)
+
+    def scaled(depth):  # what a closure captures, and a default, are values it computes with
+        return lambda rho, p: -depth * p[0] / rho
+
+    assert key(scaled(2.0)) == key(scaled(2.0)) != key(scaled(3.0))
+    assert key(lambda rho, p, c=2.0: -c * p[0] / rho) != key(lambda rho, p, c=3.0: -c * p[0] / rho)
+    # The globals read by a function nested in it count too: editing `helper` renames it.
+    namespace = {}
+    exec(
+        "def helper(r):\n    return r**2\ndef fn(rho, p):\n    return (lambda r: helper(r))(rho)",
+        namespace,
+    )
+    before = key(namespace["fn"])
+    exec("def helper(r):\n    return r**3", namespace)
+    assert key(namespace["fn"]) != before
+    # Nothing pins down a module outside the libraries, or an object of a user's class.
+    assert key(lambda rho, p: rho * len(os.sep)) is None
+
+    class Profile:
+        def __call__(self, rho, p):
+            return p[0] * rho**2
+
+    assert key(Profile()) is None
 
 
 def assert_unnamed(key):
@@ -105,7 +147,8 @@ def test_an_unreadable_trace_is_exported_again_and_a_refused_one_is_traced_as_us
 @pytest.mark.parametrize(
     ("value", "named"),
     [((1, 1.0, True, "x", None), True), (jnp.sin, True), (np.float64, True),
-     (lambda x: x, False), (print, True), (sj.PowerSurface, True), (object(), False),
+     (lambda x: x, True), (lambda: os.getcwd(), False), (print, True), (sj.PowerSurface, True),
+     (object(), False),
      (sj.PowerSurface(a=1.0, h=0.0, n=2.0), True)],
 )  # fmt: skip
 def test_static_values_are_named_only_when_a_library_fixes_them(value, named):
