@@ -118,10 +118,10 @@ def _code(code: types.CodeType, seen: set[int], named_only: bool) -> str:
     return f"code {code.co_name}:{code.co_code.hex()}:{consts}:{code.co_names}"
 
 
-def _global_names(code: types.CodeType) -> set[str]:
-    """The names `code` and the functions nested in it may read as globals (attribute names
-    among them, which a lookup in the globals skips)."""
-    names = set(code.co_names)
+def _global_names(code: types.CodeType) -> dict[str, None]:
+    """The names `code` and then the functions nested in it may read as globals, in order
+    (attribute names among them, which a lookup in the globals skips)."""
+    names = dict.fromkeys(code.co_names)
     for const in code.co_consts:
         if isinstance(const, types.CodeType):
             names |= _global_names(const)
@@ -137,7 +137,7 @@ def _function(fn: types.FunctionType, seen: set[int], named_only: bool) -> str:
     parts.append(_describe(fn.__kwdefaults__, seen, named_only))
     for cell in fn.__closure__ or ():
         parts.append(_describe(cell.cell_contents, seen, named_only))
-    for name in sorted(_global_names(fn.__code__)):  # the globals it and its nested code read
+    for name in _global_names(fn.__code__):  # the globals it and its nested code read
         if name in fn.__globals__:
             parts.append(f"{name}={_describe(fn.__globals__[name], seen, named_only)}")
     return "|".join(parts)
