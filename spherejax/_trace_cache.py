@@ -38,6 +38,9 @@ from ._fingerprint import LIBRARIES, _library_name, named_description
 
 _LOG = logging.getLogger(__name__)
 _SUFFIX = ".jaxexport"
+KEPT_BYTES = 2**30
+"""The traces kept at most, in bytes: past it, an export deletes the least recently used (each
+one takes 0.1-1.3 MB, and a new version of spherejax or of a library names every trace anew)."""
 
 directory: pathlib.Path | None = None
 """Where traces are kept; None (the default, for a library imported by a program that has not
@@ -165,7 +168,8 @@ def _loaded_or_exported(key: str, fn: Callable, leaves: list, treedef, avals: li
     if path.exists():
         try:
             exported = jax.export.deserialize(bytearray(path.read_bytes()))
-        except Exception:  # a file cut short or written by another version: export it again
+            os.utime(path)  # used now: the last to be pruned
+        except Exception:  # a file cut short, or pruned meanwhile: export it again
             _LOG.debug("discarding the unreadable trace %s", path)
     if exported is None:
         try:
@@ -177,6 +181,7 @@ def _loaded_or_exported(key: str, fn: Callable, leaves: list, treedef, avals: li
             _kept(refused, b"")
             return None
         _kept(path, blob)
+        _prune(directory)
         # What a later process loads: serialising drops the outputs' weak types, for one.
         exported = jax.export.deserialize(blob)
     _loaded[key] = jax.jit(_named_as(fn, exported.call))
@@ -192,6 +197,21 @@ def _kept(path: pathlib.Path, data: bytes) -> None:
         os.replace(partial, path)
     except OSError as error:
         _LOG.debug("cannot keep %s: %s", path, error)
+
+
+def _prune(folder: pathlib.Path, kept_bytes: int | None = None) -> None:
+    """Delete the least recently used traces in `folder` beyond `kept_bytes` (KEPT_BYTES)."""
+    kept_bytes = KEPT_BYTES if kept_bytes is None else kept_bytes
+    try:
+        traces = [(path.stat(), path) for path in folder.glob(f"*{_SUFFIX}")]
+        traces.sort(key=lambda trace: trace[0].st_mtime, reverse=True)
+        total = 0
+        for stat, path in traces:
+            total += stat.st_size
+            if total > kept_bytes:
+                path.unlink(missing_ok=True)
+    except OSError as error:  # another process pruning at once, a folder not ours to write
+        _LOG.debug("cannot prune %s: %s", folder, error)
 
 
 def persistent_jit(fn: Callable) -> Callable:

@@ -1,5 +1,6 @@
 """Data leaves the tool: a Trajectory as xarray (and pandas), with units and the model."""
 
+import equinox as eqx
 import numpy as np
 
 import spherejax as sj
@@ -24,3 +25,16 @@ def test_a_batch_exports_one_status_per_trajectory():
     data = batch.to_xarray()
     assert data["rho"].dims == ("trajectory", "t") and data["status"].dims == ("trajectory",)
     assert list(batch.observables()) == ["t", *case.model.observables]
+
+
+def test_observables_are_the_models_methods_at_each_sample():
+    """A trajectory computes its observables in one compiled function: they are what the
+    model's methods give one state at a time (a property, `x`, and a model's own)."""
+    trap = sj.RollingBall(sj.Rotating(sj.Paraboloid(1.0, -0.3), 1.0), rolling="marble")
+    y0 = np.array([0.1, 0.0, 0.05, 0.1, 0.02, 0.0])
+    traj = sj.simulate(trap, np.stack([y0, 1.1 * y0]), 1.0, num_points=2)
+    states = np.asarray(traj.ys).reshape(-1, 6)
+    for name, of_one in (("energy", trap.energy), ("jacobi_integral", trap.jacobi_integral),
+                         ("x", lambda y: trap.position(y)[0])):  # fmt: skip
+        expected = np.array([eqx.filter_jit(of_one)(y) for y in states]).reshape(2, 2)
+        np.testing.assert_allclose(getattr(traj, name), expected, rtol=1e-13, err_msg=name)

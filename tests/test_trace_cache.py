@@ -126,6 +126,12 @@ def test_an_unreadable_trace_is_exported_again_and_a_refused_one_is_traced_as_us
     batch = jnp.asarray([case.y0])
     expected = jax.tree.map(np.asarray, _solve.initial_statuses(case.model, {}, batch))
     (kept,) = tmp_path.glob("*.jaxexport")
+    os.utime(kept, (1e9, 1e9))
+    _trace_cache._loaded.clear()
+    jax.tree.map(
+        np.testing.assert_array_equal, _solve.initial_statuses(case.model, {}, batch), expected
+    )
+    assert kept.stat().st_mtime > 1e9 + 1  # loading it marks it used, the last to be pruned
     kept.write_bytes(b"cut short")
     _trace_cache._loaded.clear()
     again = _solve.initial_statuses(case.model, {}, batch)
@@ -142,6 +148,18 @@ def test_an_unreadable_trace_is_exported_again_and_a_refused_one_is_traced_as_us
     traced = _solve.initial_statuses(case.model, {}, batch)
     jax.tree.map(np.testing.assert_array_equal, traced, expected)
     assert list(tmp_path.glob("*.refused")) and not list(tmp_path.glob("*.jaxexport"))
+
+
+def test_past_their_size_the_least_recently_used_traces_are_deleted(tmp_path):
+    for age, name in enumerate(["new", "used", "old"]):
+        path = tmp_path / f"{name}.jaxexport"
+        path.write_bytes(b"x" * 100)
+        os.utime(path, (1e9 - 100 * age, 1e9 - 100 * age))
+    (tmp_path / "other.refused").write_bytes(b"")
+    _trace_cache._prune(tmp_path, kept_bytes=250)
+    assert sorted(path.name for path in tmp_path.iterdir()) == [
+        "new.jaxexport", "other.refused", "used.jaxexport"
+    ]  # fmt: skip
 
 
 @pytest.mark.parametrize(
