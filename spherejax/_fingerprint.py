@@ -43,7 +43,7 @@ class UnfingerprintableError(ValueError):
 def _describe(value, seen: set[int], named_only: bool = False) -> str:
     """A stable description of a value a function depends on (never an address). A function is
     described by what it computes (`_function`). With `named_only`, a value whose behaviour
-    that cannot pin down (a module outside LIBRARIES, an object or class of a user's type) is
+    that does not pin down (a module outside LIBRARIES, an object or class of a user's type) is
     unfingerprintable rather than described by its text."""
 
     def describe(item) -> str:
@@ -109,7 +109,7 @@ def named_description(value) -> str | None:
     value that holds anything else (a user's class or object, a module outside LIBRARIES)."""
     try:
         return _describe(value, set(), named_only=True)
-    except UnfingerprintableError:
+    except Exception:  # noqa: BLE001 - whatever a user's value raises, it is not named
         return None
 
 
@@ -136,7 +136,11 @@ def _function(fn: types.FunctionType, seen: set[int], named_only: bool) -> str:
     parts.append(_describe(fn.__defaults__, seen, named_only))
     parts.append(_describe(fn.__kwdefaults__, seen, named_only))
     for cell in fn.__closure__ or ():
-        parts.append(_describe(cell.cell_contents, seen, named_only))
+        try:
+            contents = cell.cell_contents
+        except ValueError:  # a cell not yet filled: what it will hold is unknown
+            raise UnfingerprintableError(f"{fn.__qualname__} closes over an empty cell") from None
+        parts.append(_describe(contents, seen, named_only))
     for name in _global_names(fn.__code__):  # the globals it and its nested code read
         if name in fn.__globals__:
             parts.append(f"{name}={_describe(fn.__globals__[name], seen, named_only)}")

@@ -162,11 +162,24 @@ def test_past_their_size_the_least_recently_used_traces_are_deleted(tmp_path):
     ]  # fmt: skip
 
 
+def _closure_over_an_empty_cell():
+    def uses(x):
+        return later(x)
+
+    return uses
+    later = abs  # never run: the cell `uses` reads stays empty
+
+
+class _Unprintable:
+    def __repr__(self):
+        raise RuntimeError("no text")
+
+
 @pytest.mark.parametrize(
     ("value", "named"),
     [((1, 1.0, True, "x", None), True), (jnp.sin, True), (np.float64, True),
      (lambda x: x, True), (lambda: os.getcwd(), False), (print, True), (sj.PowerSurface, True),
-     (object(), False),
+     (object(), False), (_closure_over_an_empty_cell(), False), ((1, _Unprintable()), False),
      (sj.PowerSurface(a=1.0, h=0.0, n=2.0), True)],
 )  # fmt: skip
 def test_static_values_are_named_only_when_a_library_fixes_them(value, named):
