@@ -182,7 +182,7 @@ class _Unprintable:
      (object(), False), (_closure_over_an_empty_cell(), False), ((1, _Unprintable()), False),
      (sj.PowerSurface(a=1.0, h=0.0, n=2.0), True)],
 )  # fmt: skip
-def test_static_values_are_named_only_when_a_library_fixes_them(value, named):
+def test_static_values_are_named_only_when_what_they_compute_is_pinned_down(value, named):
     from spherejax._fingerprint import named_description
 
     assert (named_description(value) is not None) == named
