@@ -36,8 +36,8 @@ import numpy as np  # noqa: E402
 import optimistix as optx  # noqa: E402
 
 import spherejax as sj  # noqa: E402
-from spherejax._events import all_stops  # noqa: E402
-from spherejax._watch import GuardedSolver, StopWatch  # noqa: E402
+from spherejax._models.stops import all_stops  # noqa: E402
+from spherejax._solve.watch import GuardedSolver, StopWatch  # noqa: E402
 
 RTOL, ATOL = 1e-10, 1e-12
 

@@ -1,66 +1,9 @@
 """Process set-up for programs that own their process: the command, notebooks, scripts, tests.
 
-The library itself never changes JAX's configuration; call `start()` once, first thing, in a
-program of your own to get what the `spherejax` command uses: float64, one XLA device per CPU
-core, and JAX's persistent compilation cache (so a second run skips most of its compiling).
-"""
+The implementation lives in `spherejax._caching.process`; this module re-exports it."""
 
-import os
-import pathlib
-
-CACHE_ENV = "JAX_COMPILATION_CACHE_DIR"
-
-
-def use_every_core() -> None:
-    """Make each CPU core an XLA host device (so sweeps shard over them), unless set already.
-
-    XLA reads the flag when JAX first creates its CPU backend, so this must run before any
-    computation; it does nothing once the backend exists.
-    """
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_force_host_platform_device_count" not in flags:
-        count = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
-
-
-def default_cache_dir() -> pathlib.Path:
-    """`$JAX_COMPILATION_CACHE_DIR` when set, else `$XDG_CACHE_HOME/spherejax/jax` (by default
-    `~/.cache/spherejax/jax`)."""
-    if os.environ.get(CACHE_ENV):
-        return pathlib.Path(os.environ[CACHE_ENV]).expanduser()
-    base = os.environ.get("XDG_CACHE_HOME") or pathlib.Path.home() / ".cache"
-    return pathlib.Path(base) / "spherejax" / "jax"
-
-
-def use_compilation_cache(directory: str | os.PathLike | None = None) -> pathlib.Path:
-    """Keep every compiled function in JAX's persistent cache at `directory` (default:
-    `default_cache_dir()`), so that later processes load it instead of compiling again, and
-    spherejax's traces of its solves and analyses in its `spherejax-traces` folder, so that they
-    load those instead of tracing again (`spherejax._trace_cache`).
-
-    **Returns:** the cache directory.
-    """
-    import jax
-
-    path = pathlib.Path(directory) if directory is not None else default_cache_dir()
-    path.mkdir(parents=True, exist_ok=True)
-    jax.config.update("jax_compilation_cache_dir", str(path))
-    # Cache every entry: most of spherejax's functions compile in well under JAX's 1 s default.
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    from . import _trace_cache
-
-    _trace_cache.use_directory(path / "spherejax-traces")
-    return path
-
-
-def start(*, every_core: bool = True, compilation_cache: bool = True) -> None:
-    """Set up a process for spherejax: float64, optionally one device per core (call this before
-    JAX computes anything) and the persistent compilation cache."""
-    if every_core:
-        use_every_core()
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
-    if compilation_cache:
-        use_compilation_cache()
+from ._caching.process import CACHE_ENV as CACHE_ENV
+from ._caching.process import default_cache_dir as default_cache_dir
+from ._caching.process import start as start
+from ._caching.process import use_compilation_cache as use_compilation_cache
+from ._caching.process import use_every_core as use_every_core

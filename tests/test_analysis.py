@@ -8,7 +8,8 @@ import pytest
 
 import spherejax as sj
 from spherejax import Status, analysis
-from spherejax.analysis import Motion
+from spherejax._analysis import orbits
+from spherejax._analysis.orbits import Motion
 
 TIGHT = {"rtol": 1e-12, "atol": 1e-14}
 
@@ -112,7 +113,7 @@ def test_near_circular_quadratures_are_continuous_down_to_the_circular_orbit(sur
 def test_both_forms_of_the_excess_agree_where_they_meet():
     """E/m - U is formed without cancellation within a quarter of the way from rho0 to the edge
     (from U'), and as a difference beyond: at the window's edge the two agree to rounding."""
-    from spherejax._orbit import Orbit
+    from spherejax._analysis.orbit import Orbit
 
     for case in (sj.cases.special_case(3), sj.cases.special_case(6), sj.cases.elliptic_orbit(5)):
         model, y0 = case.model, case.y0
@@ -307,10 +308,10 @@ def test_the_compiled_analysis_holds_no_host_callback():
     six = sj.cases.special_case(6)
     y0 = jnp.asarray(six.y0)
     compiled = (
-        (analysis._turning_points, (six.model, y0)),
-        (analysis._motion, (six.model, y0)),
-        (analysis._checked_quadratures, (six.model, y0)),
-        (analysis._separatrices, (six.model, y0[0], y0[1])),
+        (orbits._turning_points, (six.model, y0)),
+        (orbits._motion, (six.model, y0)),
+        (orbits._checked_quadratures, (six.model, y0)),
+        (orbits._separatrices, (six.model, y0[0], y0[1])),
     )
     for function, args in compiled:
         assert "callback" not in function.lower(*args).as_text()

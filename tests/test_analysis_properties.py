@@ -25,8 +25,8 @@ from hypothesis import strategies as st
 
 import spherejax as sj
 from spherejax import Status, analysis
-from spherejax._events import MAX_SLOPE
-from spherejax.analysis import Motion
+from spherejax._analysis.orbits import Motion
+from spherejax._models.stops import MAX_SLOPE
 
 TIGHT = {"rtol": 1e-12, "atol": 1e-14}
 HORIZON = 60.0  # time units (g = 1, lengths of order 1) for orbits that do not return

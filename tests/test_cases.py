@@ -5,7 +5,7 @@ import pytest
 
 import spherejax as sj
 from spherejax import Status
-from spherejax.cases import elliptic_orbit, elliptic_orbit_constants, special_case
+from spherejax._models.cases import elliptic_orbit, elliptic_orbit_constants, special_case
 
 
 def test_special_case_values():

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import spherejax as sj
 from spherejax import Status
-from spherejax._events import MAX_SLOPE
+from spherejax._models.stops import MAX_SLOPE
 
 
 def test_case_7_falls_into_the_centre_at_the_slope_root():

@@ -6,7 +6,7 @@ import pytest
 
 import spherejax as sj
 from spherejax import analysis, kepler
-from spherejax.cases import elliptic_orbit, elliptic_orbit_constants
+from spherejax._models.cases import elliptic_orbit, elliptic_orbit_constants
 
 
 @pytest.mark.parametrize("orbit", [2, 3, 5, 6])

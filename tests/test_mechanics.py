@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import spherejax as sj
-from spherejax._mechanics import euler_lagrange_accelerations
+from spherejax._models.mechanics import euler_lagrange_accelerations
 
 
 @jax.jit

@@ -6,6 +6,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 import spherejax as sj
 from spherejax import plot
+from spherejax._plot import figures
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +53,7 @@ def test_a_short_path_is_drawn_on_a_surface_wide_enough_to_see():
     case = sj.cases.special_case(5)  # lifts off at 0.35 s, from rho = 1 to 1.44
     traj = sj.simulate_to_end(case.model, case.y0, 1.0, num_points=101)
     _drawn(plot.trajectory_3d(traj, resolution=20))
-    x, y, _ = plot._surface_ring(traj, np.asarray(traj.rho), 20)
+    x, y, _ = figures._surface_ring(traj, np.asarray(traj.rho), 20)
     assert np.ptp(np.hypot(x, y)) > 2 * np.ptp(np.asarray(traj.rho))
 
 
@@ -147,7 +148,7 @@ def test_animation_frames_follow_the_motion(tmp_path):
     # Case 1 over 400 s, 28 radial periods: frames spread over all of it would jump 2.7 s each.
     case = sj.cases.special_case(1)
     traj = sj.simulate(case.model, case.y0, case.t1, num_points=20001)
-    times = plot._frame_times(traj, 150)
+    times = figures._frame_times(traj, 150)
     x, y = (np.interp(times, np.asarray(traj.t), np.asarray(c)) for c in (traj.x, traj.y))
     extent = max(np.ptp(np.asarray(traj.x)), np.ptp(np.asarray(traj.y)))
     assert np.max(np.hypot(np.diff(x), np.diff(y))) < extent / 40

@@ -11,7 +11,7 @@ import nbformat
 import pytest
 
 ROOT = pathlib.Path(__file__).parent.parent
-TEXT = [*ROOT.glob("*.md"), *ROOT.glob("docs/*.md"), *ROOT.glob("spherejax/*.py")]
+TEXT = [*ROOT.glob("*.md"), *ROOT.glob("docs/*.md"), *ROOT.glob("spherejax/**/*.py")]
 TEXT += [*ROOT.glob("notebooks/*.ipynb"), *ROOT.glob("examples/*"), *ROOT.glob("tests/*.py")]
 
 
@@ -47,7 +47,7 @@ def test_every_page_of_the_site_exists():
 def test_docstrings_hold_no_markdown_reference_links():
     """The API page renders docstrings as Markdown, where `[a][b]` is a cross-reference that
     `mkdocs build --strict` refuses when b names nothing: optional entries go in code spans."""
-    for path in sorted((ROOT / "spherejax").glob("*.py")):
+    for path in sorted((ROOT / "spherejax").rglob("*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef):
                 prose = re.sub(r"`[^`]*`", "", ast.get_docstring(node) or "")

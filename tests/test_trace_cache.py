@@ -13,7 +13,8 @@ import pytest
 from jax.sharding import Mesh
 
 import spherejax as sj
-from spherejax import _solve, _trace_cache
+from spherejax._caching import trace_cache as _trace_cache
+from spherejax._solve import kernel as _solve
 
 # Prints a solve's end and a two-device sweep's to the last bit, and the functions it exported
 # (traced and kept): with the traces kept in argv[1], or (argv[2] == "off") with the compiled
@@ -23,7 +24,7 @@ import sys
 import jax
 jax.config.update("jax_enable_x64", True)
 import spherejax as sj
-from spherejax import _trace_cache
+from spherejax._caching import trace_cache as _trace_cache
 exported = []
 export = _trace_cache._export
 _trace_cache._export = lambda *args: exported.append(args) or export(*args)
@@ -183,13 +184,13 @@ class _Unprintable:
      (sj.PowerSurface(a=1.0, h=0.0, n=2.0), True)],
 )  # fmt: skip
 def test_static_values_are_named_only_when_what_they_compute_is_pinned_down(value, named):
-    from spherejax._fingerprint import named_description
+    from spherejax._caching.fingerprint import named_description
 
     assert (named_description(value) is not None) == named
 
 
 def test_a_mesh_is_named_by_its_devices_and_axes():
-    from spherejax._fingerprint import named_description
+    from spherejax._caching.fingerprint import named_description
 
     devices = np.array(jax.devices()[:1])
     batch, other = Mesh(devices, ("batch",)), Mesh(devices, ("rows",))
@@ -199,7 +200,7 @@ def test_a_mesh_is_named_by_its_devices_and_axes():
 
 
 def test_a_static_module_is_named_by_its_arrays_values_not_by_what_it_prints():
-    from spherejax._fingerprint import named_description
+    from spherejax._caching.fingerprint import named_description
 
     one, two = sj.PowerSurface(a=1.0, h=0.0, n=2.0), sj.PowerSurface(a=2.0, h=0.0, n=2.0)
     assert repr(one) == repr(two)  # equinox prints f64[] for each

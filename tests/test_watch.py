@@ -10,7 +10,7 @@ from newton_reference import HARD_CASE, WELL, first_stop, liftoff_cases
 
 import spherejax as sj
 from spherejax import Status
-from spherejax._solve import _status_from_result
+from spherejax._solve.kernel import _status_from_result
 
 STATUS_OF_KIND = {
     "liftoff": Status.LIFTOFF,

@@ -1,0 +1,1 @@
+"""Exact analysis: orbits, roots, quadratures, Routh, Floquet, the rotating trap, Kepler."""

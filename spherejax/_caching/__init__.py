@@ -1,0 +1,1 @@
+"""Caches: the process set-up, fingerprints and kept traces."""

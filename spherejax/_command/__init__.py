@@ -1,0 +1,1 @@
+"""The command: its config file, outputs and the reproduction of the paper."""

@@ -1,0 +1,1 @@
+"""Core types, statuses and their messages, and input checks."""

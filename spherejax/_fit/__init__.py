@@ -1,0 +1,1 @@
+"""Fits: least squares, optimisers and model comparison."""

@@ -1,0 +1,1 @@
+"""Models: the abstract contract, the rolling mechanics, one module per model, their stops."""

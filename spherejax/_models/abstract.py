@@ -1,0 +1,132 @@
+"""AbstractModel: what simulate, sweep, the fits, Trajectory, plot and the command need of a model.
+
+A model is an equinox module whose state is a flat vector named by `state_names`. It gives the
+vector field of its equations of motion, the scales that make the state dimensionless, which
+states are valid, the conditions that end its validity (lift-off, slip, singular points, the
+domain's edge), the observables of a state (the centre's position, the unit normal, energies,
+contact forces) and the summaries a sweep stores per trajectory.
+"""
+
+import abc
+
+import equinox as eqx
+import jax.numpy as jnp
+
+from .._core.types import Array, Bool, Float, Scalar
+from .drag import AbstractDrag
+
+
+class AbstractModel(eqx.Module):
+    """A rolling body's equations of motion and observables, on a flat state vector.
+
+    **Properties:** `state_names` (the state's components, in order; the marble adds its spin),
+    `observables` (name -> (units, description) of every quantity a `Trajectory` samples).
+    **Fields every model has:** `k`, `g`, `m`, `drag`, `mu_static`, `rolling_resistance`.
+    """
+
+    k: eqx.AbstractVar[Array]
+    g: eqx.AbstractVar[Array]
+    m: eqx.AbstractVar[Array]
+    drag: eqx.AbstractVar[AbstractDrag | None]
+    mu_static: eqx.AbstractVar[Array | None]
+    rolling_resistance: eqx.AbstractVar[Array | None]
+
+    @property
+    @abc.abstractmethod
+    def state_names(self) -> tuple[str, ...]:
+        """The state's components, in order."""
+
+    @property
+    @abc.abstractmethod
+    def observables(self) -> dict[str, tuple[str, str]]:
+        """name -> (units, description) of every quantity a `Trajectory` samples."""
+
+    @abc.abstractmethod
+    def vector_field(self, t: Scalar, y: Array, args=None) -> Array:
+        """dy/dt, the diffrax signature; NaN where the state leaves the surface's domain."""
+
+    @abc.abstractmethod
+    def natural_scales(self, y: Array) -> Array:
+        """Positive scales of each state component from the problem at y (no gradient)."""
+
+    @abc.abstractmethod
+    def valid_state(self, y: Array) -> Bool[Array, ""]:
+        """Whether y is a finite state inside the surface's domain."""
+
+    @abc.abstractmethod
+    def stops(self) -> tuple:
+        """The model's own stop conditions (`_events.Stop`), contact stops first."""
+
+    @abc.abstractmethod
+    def domain_margin(self, y: Array) -> Scalar:
+        """Positive inside the surface's domain, zero at its edge (1 where there is none)."""
+
+    @abc.abstractmethod
+    def steepness(self, y: Array) -> Scalar:
+        """|slope| of the surface under the body (a solve stops where it passes 1e4)."""
+
+    @abc.abstractmethod
+    def prepared(self) -> "AbstractModel":
+        """The same model with anything a solve reuses at every step computed once (a height
+        map's spline coefficients); called at the start of every solve, under its trace."""
+
+    @abc.abstractmethod
+    def position(self, y: Array) -> Float[Array, "3"]:
+        """The centre (x, y, z) of the body."""
+
+    @abc.abstractmethod
+    def unit_normal(self, y: Array) -> Float[Array, "3"]:
+        """The surface's upward unit normal at the contact."""
+
+    @abc.abstractmethod
+    def speed(self, y: Array) -> Scalar:
+        """|v|, the speed of the centre."""
+
+    @abc.abstractmethod
+    def kinetic_energy(self, y: Array) -> Scalar:
+        """Translation plus rotation."""
+
+    @abc.abstractmethod
+    def potential_energy(self, y: Array) -> Scalar:
+        """m g z of the centre."""
+
+    @abc.abstractmethod
+    def angular_momentum(self, y: Array) -> Scalar:
+        """L_z about the vertical axis through the origin."""
+
+    @abc.abstractmethod
+    def normal_force(self, y: Array) -> Scalar:
+        """The physical normal force N = m (a.n + g n_z); negative means the body would leave."""
+
+    @abc.abstractmethod
+    def friction_force(self, y: Array) -> Scalar:
+        """The magnitude of the static friction that rolling without slipping requires."""
+
+    @abc.abstractmethod
+    def summaries(self, y0: Array, states: Array) -> dict[str, Scalar]:
+        """A sweep's per-trajectory summaries over states (T, d) that may hold NaN rows."""
+
+    @abc.abstractmethod
+    def summary_units(self) -> dict[str, str]:
+        """The units of each entry of `summaries`, in the same order."""
+
+    def energy(self, y: Array) -> Scalar:
+        """E = T + V, conserved without drag."""
+        return self.kinetic_energy(y) + self.potential_energy(y)
+
+
+def relative_energy_change(model: AbstractModel, y0: Array, states: Array) -> Array:
+    """The largest |E - E0| over states (..., d), relative to T0 + |V0| at y0.
+
+    Absolute where T0 + |V0| is 0; NaN states are skipped. Without drag it is the integration
+    error, with drag the energy dissipated.
+    """
+    scale = jnp.abs(model.kinetic_energy(y0)) + jnp.abs(model.potential_energy(y0))
+    scale = jnp.where(scale > 0, scale, 1.0)
+    energies = per_state(model, model.energy, states)
+    return jnp.nanmax(jnp.abs(energies - model.energy(y0))) / scale
+
+
+def per_state(model: AbstractModel, method, ys: Array) -> Array:
+    """Apply a model method of one state (d,) -> () to states of any batch shape (..., d)."""
+    return jnp.vectorize(method, signature=f"({len(model.state_names)})->()")(ys)

@@ -1,0 +1,107 @@
+"""Lanes kept full: a batch solved a few steps at a time, each finished row replaced at once.
+
+A vmapped while loop runs until its slowest element is done, so a batch whose rows take from 15
+to 433 steps costs the slowest row's steps on every lane. `solve_lanes` instead gives `lanes`
+lanes to the rows in turn: every round advances each lane by `round_steps` steps (diffrax
+continues its solve from the solver's and controller's states, `SolveSetup.solve`), then writes
+out the rows that finished and refills their lanes with rows not yet started. A batch's cost so
+follows the sum of its rows' steps, and each row takes exactly the steps a single solve takes.
+"""
+
+import diffrax
+import jax
+import jax.numpy as jnp
+
+from .._core.status import Status
+from .._models.params import with_parameters
+from .kernel import SolveSetup, solve_end
+
+ROUND_STEPS = 32
+"""The most steps a lane takes between two refills (see `round_steps`)."""
+
+
+def round_steps(max_steps: int) -> int:
+    """The steps of one round: the largest divisor of `max_steps` up to ROUND_STEPS, so that a
+    row stops with MAX_STEPS after exactly `max_steps` steps, as a single solve does."""
+    return max(k for k in range(1, min(ROUND_STEPS, max_steps) + 1) if max_steps % k == 0)
+
+
+def solve_lanes(model, params, y0s, starts, ts, t0, t1, options, events, lanes: int):
+    """Solve the rows of `y0s` (with `params[path][row]`) where `starts`, `lanes` at a time.
+
+    **Returns:** (samples, status, t_end, num_steps, y_end, stop_index) for every row, as a
+    vmapped `_solve.solve_batch` gives them; rows that do not start hold placeholders.
+    """
+    size, points, dim = y0s.shape[0], ts.shape[0], y0s.shape[1]
+    # One model for every row: prepare it (a height map's spline) once, not in every round.
+    if not params:
+        model = model.prepared()
+    order = jnp.argsort(~starts, stable=True)  # the rows that start, in order, first
+    pending = jnp.sum(starts)
+    steps_per_round = round_steps(options.max_steps)
+    maxed = diffrax.RESULTS.max_steps_reached
+    saveat_solver = dict(solver_state=True, controller_state=True)
+
+    def setup(row):
+        p = jax.tree.map(lambda v: v[row], params)
+        return SolveSetup(with_parameters(model, p), y0s[row], t0, t1, options, events)
+
+    def start(row):
+        return setup(row).start()
+
+    def advance(row, fresh, resumed, steps, samples_u):
+        """One round of one lane: `resumed` (the solver's and the controller's states) is
+        replaced by the start of `row` where `fresh`."""
+        s = setup(row)
+        resumed = jax.tree.map(lambda a, b: jnp.where(fresh, a, b), s.start(), resumed)
+        _, t, u = resumed[0]
+        # The round keeps its steps' dense output, evaluated afterwards at the samples it
+        # reached: saving at a per-lane set of times inside the solve costs half as much again.
+        saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(t1=True)], dense=True, **saveat_solver)
+        sol = s.solve(saveat, t, u, steps_per_round, resumed)
+        t_end, u_end = solve_end(sol, at_end=0)
+        ahead = jnp.where(fresh, ts >= t0, ts > t) & (ts <= t_end)
+        dense = jax.vmap(lambda time: sol.evaluate(jnp.clip(time, t, t_end)))(ts)
+        samples_u = jnp.where(ahead[:, None], dense, samples_u)
+        steps = jnp.where(fresh, 0, steps) + sol.stats["num_steps"]
+        done = (sol.result != maxed) | (steps >= options.max_steps)
+        out = s.finish(ts, sol.result, t_end, u_end, samples_u, steps)
+        return done, (sol.solver_state, sol.controller_state), steps, samples_u, out
+
+    first_rows = jnp.where(jnp.arange(lanes) < pending, order[jnp.arange(lanes) % size], size)
+    outputs = (
+        jnp.full((size + 1, points, dim), jnp.nan),  # the samples, dimensionless while running
+        jnp.full(size + 1, Status.SUCCESS),
+        jnp.zeros(size + 1),
+        jnp.zeros(size + 1, int),
+        jnp.zeros((size + 1, dim)),
+        jnp.zeros(size + 1, int),
+    )
+
+    def running(carry):
+        return jnp.any(carry[0] < size)
+
+    def one_round(carry):
+        rows, fresh, resumed, steps, taken, outputs = carry
+        active = rows < size
+        safe_rows = jnp.where(active, rows, order[0])
+        done, resumed, steps, samples_u, out = jax.vmap(advance)(
+            safe_rows, fresh, resumed, steps, outputs[0][safe_rows]
+        )
+        done = done & active
+        slot = jnp.where(active, rows, size)  # finished rows get their outputs, others a spare
+        finished = jnp.where(done, rows, size)
+        samples = outputs[0].at[slot].set(jnp.where(done[:, None, None], out[0], samples_u))
+        outputs = (samples,) + tuple(
+            o.at[finished].set(v) for o, v in zip(outputs[1:], out[1:], strict=True)
+        )
+        rank = taken + jnp.cumsum(done) - 1
+        refill = jnp.where(rank < pending, order[jnp.clip(rank, 0, size - 1)], size)
+        rows = jnp.where(done, refill, rows)
+        return rows, done, resumed, steps, taken + jnp.sum(done), outputs
+
+    resumed = jax.vmap(start)(jnp.where(first_rows < size, first_rows, order[0]))
+    carry = (first_rows, jnp.ones(lanes, bool), resumed, jnp.zeros(lanes, int),
+             jnp.minimum(lanes, pending), outputs)  # fmt: skip
+    outputs = jax.lax.while_loop(running, one_round, carry)[-1]
+    return tuple(o[:size] for o in outputs)

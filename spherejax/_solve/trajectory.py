@@ -1,0 +1,163 @@
+"""Trajectory: the samples of a solve, its status, and quantities derived from the samples."""
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from .._caching.trace_cache import persistent_jit
+from .._core.status import STATUS_ATTRS, Status
+from .._core.types import Array, Float, Int
+from .._models.abstract import AbstractModel, per_state
+
+
+@persistent_jit
+def _of_each_state(model: AbstractModel, name: str, ys: Array) -> Array:
+    """The model's method `name` of one state (its `position` (3,), any other a scalar) at each
+    state of `ys` (..., d), compiled in one function (op by op, a trajectory's observables took
+    seconds)."""
+    if name == "position":
+        dim = len(model.state_names)
+        return jnp.vectorize(model.position, signature=f"({dim})->(3)")(ys)
+    return per_state(model, getattr(model, name), ys)
+
+
+class Trajectory(eqx.Module):
+    """The result of `simulate`. Sample fields are (T,) or (N, T); samples after `t_end` are NaN.
+
+    Every state component is an attribute by its name in `model.state_names` (`traj.rho`,
+    `traj.phidot` for a `RollingSphere`, `traj.xdot` for a `RollingBall`); `x`, `y`, `z` are the
+    centre's position, and every quantity of `model.observables` is an attribute (a model's own,
+    such as a moving surface's `jacobi_integral`, by the model's method of that name).
+
+    **Fields:** `model`, `t` (T,), `ys` (the samples in the model's state order, (..., T, d)),
+    `status` (an `sj.Status` code per solve), `t_end` (the time reached), `num_steps`, `y_end`
+    (the state at `t_end`), `stop_index` (which stop condition ended the solve, -1 for none)
+    and `stop_reasons` (a sentence for each stop condition).
+    """
+
+    model: AbstractModel
+    t: Float[Array, " T"]
+    ys: Float[Array, "*batch T d"]
+    status: Int[Array, "*batch"]
+    t_end: Float[Array, "*batch"]
+    num_steps: Int[Array, "*batch"]
+    y_end: Float[Array, "*batch d"]
+    stop_index: Int[Array, "*batch"]
+    stop_reasons: tuple[str, ...] = eqx.field(static=True)
+
+    def __getattr__(self, name: str) -> Array:
+        # Only called when normal lookup fails: the model's state components by name.
+        if name.startswith("_") or name == "model":
+            raise AttributeError(name)
+        names = self.model.state_names
+        if name in names:
+            return self.ys[..., names.index(name)]
+        if name in self.model.observables:  # a model's own observable of one state
+            return _of_each_state(self.model, name, self.ys)
+        raise AttributeError(
+            f"a Trajectory of {type(self.model).__name__} has no {name!r}; its state is "
+            f"{', '.join(names)} and its observables are {', '.join(self.model.observables)}."
+        )
+
+    @property
+    def position(self) -> Float[Array, "*batch T 3"]:
+        """The centre (x, y, z) at each sample."""
+        return _of_each_state(self.model, "position", self.ys)
+
+    @property
+    def x(self) -> Array:
+        return self.position[..., 0]
+
+    @property
+    def y(self) -> Array:
+        return self.position[..., 1]
+
+    @property
+    def z(self) -> Array:
+        return self.position[..., 2]
+
+    @property
+    def kinetic_energy(self) -> Array:
+        return _of_each_state(self.model, "kinetic_energy", self.ys)
+
+    @property
+    def potential_energy(self) -> Array:
+        return _of_each_state(self.model, "potential_energy", self.ys)
+
+    @property
+    def energy(self) -> Array:
+        return _of_each_state(self.model, "energy", self.ys)
+
+    @property
+    def angular_momentum(self) -> Array:
+        """L_z = m rho^2 phidot (eq. 19)."""
+        return _of_each_state(self.model, "angular_momentum", self.ys)
+
+    @property
+    def normal_force(self) -> Array:
+        """The physical normal force N = m (a.n + g n_z); negative means the sphere would leave."""
+        return _of_each_state(self.model, "normal_force", self.ys)
+
+    @property
+    def normal_force_paper(self) -> Array:
+        """The paper's eq. (61): m ((1 + k) a.n + g n_z)."""
+        return _of_each_state(self.model, "normal_force_paper", self.ys)
+
+    @property
+    def friction_force(self) -> Array:
+        """|f| = k m |a_t|, the static friction that rolling requires."""
+        return _of_each_state(self.model, "friction_force", self.ys)
+
+    @property
+    def speed(self) -> Array:
+        return _of_each_state(self.model, "speed", self.ys)
+
+    @property
+    def batched(self) -> bool:
+        return self.ys.ndim == 3
+
+    def observables(self) -> dict[str, np.ndarray]:
+        """`t` and every quantity of `model.observables` as NumPy arrays ((T,) or (N, T))."""
+        return {"t": np.asarray(self.t)} | {
+            name: np.asarray(getattr(self, name)) for name in self.model.observables
+        }
+
+    def to_xarray(self):
+        """The samples as an `xarray.Dataset` (dimension `t`, and `trajectory` for a batch), with
+        units and descriptions as attributes, the status per solve, and the model's parameters
+        (by path) and the status message as attributes. `.to_dataframe()` gives pandas."""
+        import xarray as xr
+
+        from .._models.params import get_parameter, parameter_paths
+
+        dims = ("trajectory", "t") if self.batched else ("t",)
+        data = self.observables()
+        variables = {
+            name: (dims, data[name], {"units": units, "long_name": text})
+            for name, (units, text) in self.model.observables.items()
+        }
+        per_solve = dims[:-1]
+        variables["status"] = (per_solve, np.asarray(self.status, dtype=np.int32), STATUS_ATTRS)
+        variables["t_end"] = (per_solve, np.asarray(self.t_end), {"units": "s"})
+        variables["num_steps"] = (per_solve, np.asarray(self.num_steps, dtype=np.int32), {})
+        attrs = {"model": type(self.model).__name__, "message": self.message}
+        for path in parameter_paths(self.model):
+            attrs[path] = np.asarray(get_parameter(self.model, path), dtype=float)
+        coords = {"t": ("t", data["t"], {"units": "s", "long_name": "time"})}
+        return xr.Dataset(variables, coords=coords, attrs=attrs)
+
+    @property
+    def message(self) -> str:
+        """A sentence about the status: for one solve, what happened; for a batch, the counts."""
+        codes = np.asarray(self.status)
+        if codes.ndim == 0:
+            status = Status(int(codes))
+            head = f"{status.name} at t = {float(self.t_end):.10g}: "
+            index = int(self.stop_index)
+            if index < 0:
+                return head + status.message
+            reason = self.stop_reasons[index]
+            return f"{head}{reason[0].upper()}{reason[1:]}. {status.message}"
+        values, counts = np.unique(codes, return_counts=True)
+        parts = ", ".join(f"{n} {Status(int(c)).name}" for c, n in zip(values, counts, strict=True))
+        return f"{codes.size} solves: {parts}."

@@ -1,0 +1,1 @@
+"""Surfaces: profiles z = f(rho), height fields z = f(x, y), grids and moving surfaces."""

@@ -1,0 +1,1 @@
+"""Sweeps: the driver, its store, outcomes and the Dask engine."""
