@@ -3,7 +3,7 @@
 Special case 6's surface z = -0.1 (rho - 0.08)^(-1/3) (k = 1/2, g = 1), rho0 in [0.3, 2] x
 phidot0 in [0.05, 1.2] (32 x 64 rows, rhodot0 = 0), to t = 60 at rtol 1e-10, atol 1e-12. Its rows
 are bound, fall in (SINGULAR), escape or lift off, and take from tens to hundreds of steps, so a
-vmapped while loop leaves most lanes idle; `sj.sweep` refills them (`spherejax/_lanes.py`).
+vmapped while loop leaves most lanes idle; `sj.sweep` refills them (`spherejax/_solve/lanes.py`).
 In one run it measures:
 - the sweep (compiled first, median of repeats) on every device of this process;
 - a scipy `solve_ivp` DOP853 loop on a random sample of the rows with the same stops (lift-off
@@ -87,7 +87,8 @@ def main() -> None:
     from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
     import spherejax as sj
-    from spherejax import _lanes, _sweep
+    from spherejax._solve import lanes as _lanes
+    from spherejax._sweep import chunks as _chunks
 
     rtol, atol = 1e-10, 1e-12
     case = sj.cases.special_case(6)
@@ -158,7 +159,7 @@ def main() -> None:
         "devices_speedup": one_device["sweep_s"] / sweep_s,
         "oracle_s": oracle_s,
         "sweep_over_oracle": sweep_s / oracle_s,
-        "lanes_per_device": min(_sweep.LANES, len(y0s) // jax.device_count()),
+        "lanes_per_device": min(_chunks.LANES, len(y0s) // jax.device_count()),
         "round_steps": _lanes.round_steps(sj.sweep.__kwdefaults__["max_steps"]),
     }, indent=1))  # fmt: skip
 

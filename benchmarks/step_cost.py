@@ -10,7 +10,7 @@ library's vector field in natural scales:
 4. + step guard: the conditions followed inside each step (`GuardedSolver`): what `simulate`
    solves;
 5. the sweep's kernel: 4 solved 64 lanes at a time in rounds of 32 steps, refilled, with the
-   summaries (`_sweep._summarised_rows`);
+   summaries (`spherejax._sweep.chunks.summarised_rows`);
 and the bare bound: the vector field alone, steps x 13 new stages times, vectorised.
 Prints JSON: the time per trajectory and its ratio to the bare bound for each.
 
@@ -41,7 +41,8 @@ def main() -> None:
     import numpy as np
 
     import spherejax as sj
-    from spherejax import _solve, _sweep
+    from spherejax._solve import kernel as _solve
+    from spherejax._sweep import chunks as _chunks
 
     case = sj.cases.special_case(1)
     model = case.model
@@ -81,7 +82,7 @@ def main() -> None:
         times[name] = median_time(lambda s=solve: jax.block_until_ready(s(y0s)), args.repeats)
         steps = float(np.mean(solve(y0s)[1]))
 
-    kernel = eqx.filter_jit(_sweep._summarised_rows)
+    kernel = eqx.filter_jit(_chunks.summarised_rows)
     times["the sweep's kernel (lanes, summaries)"] = median_time(
         lambda: jax.block_until_ready(kernel(model, {}, y0s, ts, t0, t1, options, False, ())),
         args.repeats,

@@ -259,7 +259,7 @@ def test_what_a_turning_surface_refuses():
 
 
 def test_a_config_file_turns_the_surface(tmp_path):
-    from spherejax import _config
+    from spherejax._command import config as _config
 
     path = tmp_path / "trap.toml"
     path.write_text(

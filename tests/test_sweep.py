@@ -14,7 +14,10 @@ import pytest
 import zarr
 
 import spherejax as sj
-from spherejax import Status, _sweep, analysis, cli
+from spherejax import Status, analysis, cli
+from spherejax._sweep import chunks as _chunks
+from spherejax._sweep import store as _sweep_store
+from spherejax._sweep import sweep as _sweep
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SUMMARY_FIELDS = ("status", "t_end", "final", "rho_min", "rho_max", "z_min", "energy_drift")
@@ -113,7 +116,7 @@ def test_refilled_lanes_give_each_row_its_own_simulate_on_a_heterogeneous_map():
 
     options = dict(max_steps=128, events=[escapes])
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(_sweep, "LANES", 3)
+        patch.setattr(_chunks, "LANES", 3)
         result = sj.sweep(case.model, y0s, 60.0, progress=False, num_points=51, **options)
     traj = sj.simulate(case.model, y0s, 60.0, num_points=51, **options)
     expected = np.asarray(traj.status)
@@ -198,7 +201,6 @@ def test_resume_after_a_kill_mid_chunk_recomputes_only_what_is_missing(
     child = _run_child(
         """
         import os, signal, sys
-        from spherejax import _sweep_store
         write = _sweep_store.SweepStore.write
         def dying_write(self, index, rows, fields):
             if self.done().sum() == 3:  # half-way through the fourth chunk: no done flag yet
@@ -329,9 +331,9 @@ def test_progress_bar_only_on_a_terminal(capsys, monkeypatch):
 def test_a_chunk_solves_no_more_lanes_than_the_sweep_has_rows(monkeypatch):
     """A small sweep costs its own rows, not chunk_size (the padding fills the devices only)."""
     model, y0s, _, _ = _setup()
-    lanes, solve = [], _sweep._sweep_chunk
+    lanes, solve = [], _chunks.sweep_chunk
     monkeypatch.setattr(
-        _sweep, "_sweep_chunk", lambda m, p, y, *rest: lanes.append(len(y)) or solve(m, p, y, *rest)
+        _chunks, "sweep_chunk", lambda m, p, y, *rest: lanes.append(len(y)) or solve(m, p, y, *rest)
     )
     devices = jax.local_device_count()
     sj.sweep(model, y0s[:2], 1.0, progress=False)  # the default chunk_size is 1024
@@ -381,12 +383,12 @@ def test_a_store_never_resumes_another_functions_sweep(tmp_path):
     cone = sj.RollingSphere(sj.FunctionSurface(lambda rho, p: p * rho, 0.5))
     store = tmp_path / "store"
     sj.sweep(bowl, y0s, 1.0, store=store, progress=False)
-    with pytest.raises(sj._sweep_store.StoreMismatchError, match="different sweep"):
+    with pytest.raises(_sweep_store.StoreMismatchError, match="different sweep"):
         sj.sweep(cone, y0s, 1.0, store=store, progress=False)
     # A closure's captured value is part of what the function computes.
     scale = 2.0
     scaled = sj.RollingSphere(sj.FunctionSurface(lambda rho, p: scale * p * rho**2, 0.5))
-    with pytest.raises(sj._sweep_store.StoreMismatchError):
+    with pytest.raises(_sweep_store.StoreMismatchError):
         sj.sweep(scaled, y0s, 1.0, store=store, progress=False)
     # The same function resumes.
     again = sj.RollingSphere(sj.FunctionSurface(lambda rho, p: p * rho**2, 0.5))

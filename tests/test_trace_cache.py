@@ -49,7 +49,7 @@ def test_a_later_process_loads_the_solve_and_gets_the_same_bits(tmp_path):
 
     first, second, untraced = run("on"), run("on"), run("off")
     assert first[0].startswith("SINGULAR at t = 13.4997")
-    assert first[2] == "['_sweep_chunk', 'initial_statuses', 'solve_batch']"
+    assert first[2] == "['initial_statuses', 'solve_batch', 'sweep_chunk']"
     assert second[2] == untraced[2] == "[]"
     assert first[:2] == second[:2] == untraced[:2]
     assert len(list(tmp_path.glob("*.jaxexport"))) == 3

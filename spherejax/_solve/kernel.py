@@ -97,6 +97,43 @@ class SolveOptions(eqx.Module):
         self.adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
 
 
+class SolveOutput(eqx.Module):
+    """What the kernel gives for each solved element (fields gain a leading batch axis for a
+    batch).
+
+    **Fields:** `samples` (T, d), the state at each sample time, NaN after `t_end`; `status`, an
+    `sj.Status` code; `t_end`, the time reached; `num_steps`, the accepted steps; `y_end` (d,),
+    the state at `t_end`; `stop_index`, which stop condition ended the solve (-1 for none).
+    """
+
+    samples: Array
+    status: Array
+    t_end: Array
+    num_steps: Array
+    y_end: Array
+    stop_index: Array
+
+    def where(self, keep: Array, other: "SolveOutput") -> "SolveOutput":
+        """Each field of `self` where `keep` (one flag per element, the leading axis), else
+        `other`'s."""
+
+        def pick(a, b):
+            return jnp.where(keep.reshape(keep.shape + (1,) * (a.ndim - keep.ndim)), a, b)
+
+        return jax.tree.map(pick, self, other)
+
+
+# A kept trace (`trace_cache`) stores its outputs' structure: this names SolveOutput there. It
+# has no static fields, so its node is rebuilt from its six children alone.
+jax.export.register_pytree_node_serialization(
+    SolveOutput,
+    serialized_name="spherejax.SolveOutput",
+    serialize_auxdata=lambda aux: b"",
+    deserialize_auxdata=lambda data: None,
+    from_children=lambda aux, children: SolveOutput(*children),
+)
+
+
 def stage_loop(adjoint: diffrax.AbstractAdjoint) -> str | None:
     """The Runge–Kutta stage loop that diffrax's `adjoint` would choose ("lax" for forward mode,
     "bounded" for recursive checkpointing), which it cannot set through `GuardedSolver`."""
@@ -214,10 +251,10 @@ class SolveSetup:
                 adjoint=self.options.adjoint, **resume,
             )  # fmt: skip
 
-    def finish(self, ts, result, t_end, u_end, samples_u, steps):
-        """The element's (samples, status, t_end, num_steps, y_end, stop_index) from where its
-        solve ended: `result` diffrax's, `(t_end, u_end)` the event's root or the last accepted
-        step, `samples_u` the dimensionless samples at `ts`."""
+    def finish(self, ts, result, t_end, u_end, samples_u, steps) -> SolveOutput:
+        """The element's `SolveOutput` from where its solve ended: `result` diffrax's,
+        `(t_end, u_end)` the event's root or the last accepted step, `samples_u` the
+        dimensionless samples at `ts`."""
         scales, stops, model, t0 = self.scales, self.stops, self.model, self.t0
         stopped = result == diffrax.RESULTS.event_occurred
         stop_index = jnp.where(stopped, self.watch.which(t_end, u_end), -1)
@@ -247,7 +284,7 @@ class SolveSetup:
                 near = (status == Status.NONFINITE) & finite & (margin <= tolerance)
                 status = jnp.where(near, stop.status, status)
                 stop_index = jnp.where(near, stops.index(stop), stop_index)
-        return samples, status, t_end, steps, y_end, stop_index
+        return SolveOutput(samples, status, t_end, steps, y_end, stop_index)
 
 
 def solve_end(sol, at_end: int = 1):
@@ -314,19 +351,15 @@ def solve_batch(model, params, y0s, initial, initial_index, ts, t0, t1, options,
     )
 
 
-def with_initial_statuses(solved, initial, initial_index, y0s, ts, t0):
+def with_initial_statuses(solved: SolveOutput, initial, initial_index, y0s, ts, t0) -> SolveOutput:
     """A batch's outputs, `solved` where the element started and its initial status (stopped
     at t0) where it did not."""
-    samples, status, t_end, steps, y_end, stop_index = solved
     starts = initial == Status.SUCCESS
     # A stop at t0 keeps the sample at t0 (a lift-off there is physics); invalid input keeps none.
     kept = (ts <= t0)[None, :, None] & (initial != Status.INVALID_INPUT)[:, None, None]
     at_start = jnp.where(kept, y0s[:, None, :], jnp.nan)
-    return (
-        jnp.where(starts[:, None, None], samples, at_start),
-        jnp.where(starts, status, initial),
-        jnp.where(starts, t_end, t0),
-        jnp.where(starts, steps, 0),
-        jnp.where(starts[:, None], y_end, y0s),
-        jnp.where(starts, stop_index, initial_index),
-    )
+    unstarted = SolveOutput(
+        at_start, initial, jnp.broadcast_to(t0, starts.shape), jnp.zeros_like(solved.num_steps),
+        y0s, initial_index,
+    )  # fmt: skip
+    return solved.where(starts, unstarted)

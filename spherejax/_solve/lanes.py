@@ -9,12 +9,13 @@ follows the sum of its rows' steps, and each row takes exactly the steps a singl
 """
 
 import diffrax
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 
 from .._core.status import Status
 from .._models.params import with_parameters
-from .kernel import SolveSetup, solve_end
+from .kernel import SolveOutput, SolveSetup, solve_end
 
 ROUND_STEPS = 32
 """The most steps a lane takes between two refills (see `round_steps`)."""
@@ -29,8 +30,8 @@ def round_steps(max_steps: int) -> int:
 def solve_lanes(model, params, y0s, starts, ts, t0, t1, options, events, lanes: int):
     """Solve the rows of `y0s` (with `params[path][row]`) where `starts`, `lanes` at a time.
 
-    **Returns:** (samples, status, t_end, num_steps, y_end, stop_index) for every row, as a
-    vmapped `_solve.solve_batch` gives them; rows that do not start hold placeholders.
+    **Returns:** a `SolveOutput` for every row, as a vmapped `kernel.solve_batch` gives them;
+    rows that do not start hold placeholders.
     """
     size, points, dim = y0s.shape[0], ts.shape[0], y0s.shape[1]
     # One model for every row: prepare it (a height map's spline) once, not in every round.
@@ -69,13 +70,13 @@ def solve_lanes(model, params, y0s, starts, ts, t0, t1, options, events, lanes: 
         return done, (sol.solver_state, sol.controller_state), steps, samples_u, out
 
     first_rows = jnp.where(jnp.arange(lanes) < pending, order[jnp.arange(lanes) % size], size)
-    outputs = (
-        jnp.full((size + 1, points, dim), jnp.nan),  # the samples, dimensionless while running
-        jnp.full(size + 1, Status.SUCCESS),
-        jnp.zeros(size + 1),
-        jnp.zeros(size + 1, int),
-        jnp.zeros((size + 1, dim)),
-        jnp.zeros(size + 1, int),
+    outputs = SolveOutput(
+        samples=jnp.full((size + 1, points, dim), jnp.nan),  # dimensionless while running
+        status=jnp.full(size + 1, Status.SUCCESS),
+        t_end=jnp.zeros(size + 1),
+        num_steps=jnp.zeros(size + 1, int),
+        y_end=jnp.zeros((size + 1, dim)),
+        stop_index=jnp.zeros(size + 1, int),
     )
 
     def running(carry):
@@ -86,15 +87,16 @@ def solve_lanes(model, params, y0s, starts, ts, t0, t1, options, events, lanes: 
         active = rows < size
         safe_rows = jnp.where(active, rows, order[0])
         done, resumed, steps, samples_u, out = jax.vmap(advance)(
-            safe_rows, fresh, resumed, steps, outputs[0][safe_rows]
+            safe_rows, fresh, resumed, steps, outputs.samples[safe_rows]
         )
         done = done & active
         slot = jnp.where(active, rows, size)  # finished rows get their outputs, others a spare
         finished = jnp.where(done, rows, size)
-        samples = outputs[0].at[slot].set(jnp.where(done[:, None, None], out[0], samples_u))
-        outputs = (samples,) + tuple(
-            o.at[finished].set(v) for o, v in zip(outputs[1:], out[1:], strict=True)
+        samples = outputs.samples.at[slot].set(
+            jnp.where(done[:, None, None], out.samples, samples_u)
         )
+        written = jax.tree.map(lambda o, v: o.at[finished].set(v), outputs, out)
+        outputs = eqx.tree_at(lambda o: o.samples, written, samples)
         rank = taken + jnp.cumsum(done) - 1
         refill = jnp.where(rank < pending, order[jnp.clip(rank, 0, size - 1)], size)
         rows = jnp.where(done, refill, rows)
@@ -104,4 +106,4 @@ def solve_lanes(model, params, y0s, starts, ts, t0, t1, options, events, lanes: 
     carry = (first_rows, jnp.ones(lanes, bool), resumed, jnp.zeros(lanes, int),
              jnp.minimum(lanes, pending), outputs)  # fmt: skip
     outputs = jax.lax.while_loop(running, one_round, carry)[-1]
-    return tuple(o[:size] for o in outputs)
+    return jax.tree.map(lambda o: o[:size], outputs)

@@ -3,6 +3,7 @@
 from collections.abc import Sequence
 
 import diffrax
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -102,9 +103,9 @@ def simulate(
     events = tuple(events)
     out = solve_batch(model, {}, batch, initial, initial_index, ts, t0, t1, options, events)
     if y0.ndim == 1:
-        out = tuple(x[0] for x in out)
+        out = jax.tree.map(lambda x: x[0], out)
     reasons = tuple(stop.reason for stop in all_stops(model, events))
-    traj = Trajectory(model, ts, *out, stop_reasons=reasons)
+    traj = Trajectory.from_solve(model, ts, out, reasons)
     if throw:
         if y0.ndim != 1:
             raise ValueError("throw=True is for unbatched solves; batches report per element.")

@@ -8,6 +8,7 @@ from .._caching.trace_cache import persistent_jit
 from .._core.status import STATUS_ATTRS, Status
 from .._core.types import Array, Float, Int
 from .._models.abstract import AbstractModel, per_state
+from .kernel import SolveOutput
 
 
 @persistent_jit
@@ -44,6 +45,16 @@ class Trajectory(eqx.Module):
     y_end: Float[Array, "*batch d"]
     stop_index: Int[Array, "*batch"]
     stop_reasons: tuple[str, ...] = eqx.field(static=True)
+
+    @classmethod
+    def from_solve(
+        cls, model: AbstractModel, ts: Array, out: SolveOutput, stop_reasons: tuple[str, ...]
+    ) -> "Trajectory":
+        """The trajectory of the kernel's output `out` at the sample times `ts`."""
+        return cls(
+            model, ts, out.samples, out.status, out.t_end, out.num_steps, out.y_end,
+            out.stop_index, stop_reasons=stop_reasons,
+        )  # fmt: skip
 
     def __getattr__(self, name: str) -> Array:
         # Only called when normal lookup fails: the model's state components by name.

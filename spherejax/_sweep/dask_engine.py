@@ -1,7 +1,7 @@
 """sweep(..., client=...): a sweep's chunks as Dask tasks, each worker writing its own rows.
 
 Each pending chunk becomes one task. The task solves the chunk on its worker's devices (the same
-compiled `_sweep._sweep_chunk` a local sweep runs) and writes its rows straight into the store:
+compiled `chunks.sweep_chunk` a local sweep runs) and writes its rows straight into the store:
 chunk-aligned regions, so no two tasks touch one zarr chunk and no lock is needed. It marks the
 chunk done only after its rows are written, so a sweep stopped at any moment resumes as a local
 one does. A task whose worker dies is run again elsewhere by Dask's scheduler (up to its
@@ -15,22 +15,22 @@ float64 arrays would become float32 on a worker that JAX started in float32.
 
 import uuid
 
-import cloudpickle
 import numpy as np
 
+from .chunks import padded_rows, run_chunk, solve_arguments
 from .store import SweepStore
 
 
 def _solve_and_write(store: str, index: int, start: int, payload: bytes, y0s, params) -> int:
     """Run on a worker: solve the rows `start, start + len(y0s)` and write them as chunk
     `index` of the store."""
+    import cloudpickle
+
     from .._caching import process as runtime
 
     runtime.start(every_core=False)  # float64 (and the compilation cache) before unpickling
     import jax
     from jax.sharding import Mesh, NamedSharding, PartitionSpec
-
-    from .sweep import padded_rows, run_chunk, solve_arguments
 
     model, settings, events = cloudpickle.loads(payload)
     devices = np.array(jax.local_devices())
@@ -46,6 +46,7 @@ def run_on_cluster(client, store, model, y0s, params, settings, events, chunks, 
     """Solve `chunks` ((index, rows) pairs) of a sweep as tasks of the Dask `client`, each
     writing its rows into `store`; returns once every one is written (or raises the first
     task's error)."""
+    import cloudpickle
     from distributed import as_completed
 
     payload = cloudpickle.dumps((model, settings, events))
