@@ -1,0 +1,78 @@
+"""The package's layout (docs/architecture.md): public faces that only re-export, and folders
+whose imports run one way, with no circle, lazy imports included."""
+
+import ast
+import pathlib
+
+import pytest
+
+PACKAGE = pathlib.Path(__file__).parent.parent / "spherejax"
+FACES = sorted(PACKAGE.glob("*.py"))
+
+
+def folder_imports(source: str) -> set[str]:
+    """The other folders of the package that a module in a folder imports (`from ..x import`,
+    `from .. import x`), at the top or inside a function."""
+    folders = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom) and node.level == 2:
+            if node.module:
+                folders.add(node.module.split(".")[0])
+            else:
+                folders.update(alias.name for alias in node.names)
+    return folders
+
+
+def folder_graph() -> dict[str, set[str]]:
+    graph = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = path.relative_to(PACKAGE).parts
+        if len(parts) == 2:
+            graph.setdefault(parts[0], set()).update(folder_imports(path.read_text()))
+    return graph
+
+
+def cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """A circle of folders in `graph`, or None."""
+    state: dict[str, str] = {}
+
+    def visit(node, path):
+        state[node] = "open"
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == "open":
+                return path[path.index(nxt) :] + [nxt] if nxt in path else [node, nxt]
+            if nxt not in state and (found := visit(nxt, path + [nxt])):
+                return found
+        state[node] = "done"
+        return None
+
+    for start in sorted(graph):
+        if start not in state and (found := visit(start, [start])):
+            return found
+    return None
+
+
+def test_the_checker_finds_a_planted_circle_and_lazy_imports():
+    assert folder_imports("def f():\n    from .._sweep.store import x\n") == {"_sweep"}
+    assert folder_imports("from .. import _core\nfrom .sibling import y\n") == {"_core"}
+    assert cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_no_two_folders_import_each_other_in_a_circle():
+    graph = folder_graph()
+    assert {"_core", "_models", "_solve", "_sweep"} <= set(graph)
+    assert cycle(graph) is None
+    assert not graph["_core"] and not graph["_caching"] - {"_caching"}
+
+
+@pytest.mark.parametrize("path", FACES, ids=lambda p: p.name)
+def test_a_public_face_only_re_exports(path):
+    """Only a docstring, imports and (for the command) its `__main__` guard; `__init__` may
+    also hold `__all__`, `__version__` and the lazy loading of its submodules."""
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.Expr | ast.Import | ast.ImportFrom):
+            continue
+        if isinstance(node, ast.If) and "__main__" in ast.unparse(node.test):
+            continue
+        assert path.name == "__init__.py", (path.name, ast.unparse(node)[:80])
