@@ -201,6 +201,7 @@ def test_resume_after_a_kill_mid_chunk_recomputes_only_what_is_missing(
     child = _run_child(
         """
         import os, signal, sys
+        from spherejax._sweep import store as _sweep_store
         write = _sweep_store.SweepStore.write
         def dying_write(self, index, rows, fields):
             if self.done().sum() == 3:  # half-way through the fourth chunk: no done flag yet

@@ -27,6 +27,44 @@ def round_steps(max_steps: int) -> int:
     return max(k for k in range(1, min(ROUND_STEPS, max_steps) + 1) if max_steps % k == 0)
 
 
+def advance_lane(s: SolveSetup, ts, fresh, resumed, steps, samples_u, steps_per_round: int):
+    """One round of one lane: up to `steps_per_round` steps of the solve `s` (sampled at `ts`),
+    continued from `resumed` (the solver's and the controller's states), or from its start
+    where `fresh`.
+
+    **Returns:** (done, the states to resume from, the row's steps so far, its dimensionless
+    samples so far, its `SolveOutput` were it done).
+    """
+    t0 = s.t0
+    resumed = jax.tree.map(lambda a, b: jnp.where(fresh, a, b), s.start(), resumed)
+    _, t, u = resumed[0]
+    # The round keeps its steps' dense output, evaluated afterwards at the samples it reached:
+    # saving at a per-lane set of times inside the solve costs half as much again.
+    saveat = diffrax.SaveAt(
+        subs=[diffrax.SubSaveAt(t1=True)], dense=True, solver_state=True, controller_state=True
+    )
+    sol = s.solve(saveat, t, u, steps_per_round, resumed)
+    t_end, u_end = solve_end(sol, at_end=0)
+    ahead = jnp.where(fresh, ts >= t0, ts > t) & (ts <= t_end)
+    dense = jax.vmap(lambda time: sol.evaluate(jnp.clip(time, t, t_end)))(ts)
+    samples_u = jnp.where(ahead[:, None], dense, samples_u)
+    steps = jnp.where(fresh, 0, steps) + sol.stats["num_steps"]
+    done = (sol.result != diffrax.RESULTS.max_steps_reached) | (steps >= s.options.max_steps)
+    out = s.finish(ts, sol.result, t_end, u_end, samples_u, steps)
+    return done, (sol.solver_state, sol.controller_state), steps, samples_u, out
+
+
+def _placeholders(rows: int, points: int, dim: int) -> SolveOutput:
+    return SolveOutput(
+        samples=jnp.full((rows, points, dim), jnp.nan),  # dimensionless while running
+        status=jnp.full(rows, Status.SUCCESS),
+        t_end=jnp.zeros(rows),
+        num_steps=jnp.zeros(rows, int),
+        y_end=jnp.zeros((rows, dim)),
+        stop_index=jnp.zeros(rows, int),
+    )
+
+
 def solve_lanes(model, params, y0s, starts, ts, t0, t1, options, events, lanes: int):
     """Solve the rows of `y0s` (with `params[path][row]`) where `starts`, `lanes` at a time.
 
@@ -40,8 +78,6 @@ def solve_lanes(model, params, y0s, starts, ts, t0, t1, options, events, lanes: 
     order = jnp.argsort(~starts, stable=True)  # the rows that start, in order, first
     pending = jnp.sum(starts)
     steps_per_round = round_steps(options.max_steps)
-    maxed = diffrax.RESULTS.max_steps_reached
-    saveat_solver = dict(solver_state=True, controller_state=True)
 
     def setup(row):
         p = jax.tree.map(lambda v: v[row], params)
@@ -51,33 +87,10 @@ def solve_lanes(model, params, y0s, starts, ts, t0, t1, options, events, lanes: 
         return setup(row).start()
 
     def advance(row, fresh, resumed, steps, samples_u):
-        """One round of one lane: `resumed` (the solver's and the controller's states) is
-        replaced by the start of `row` where `fresh`."""
-        s = setup(row)
-        resumed = jax.tree.map(lambda a, b: jnp.where(fresh, a, b), s.start(), resumed)
-        _, t, u = resumed[0]
-        # The round keeps its steps' dense output, evaluated afterwards at the samples it
-        # reached: saving at a per-lane set of times inside the solve costs half as much again.
-        saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(t1=True)], dense=True, **saveat_solver)
-        sol = s.solve(saveat, t, u, steps_per_round, resumed)
-        t_end, u_end = solve_end(sol, at_end=0)
-        ahead = jnp.where(fresh, ts >= t0, ts > t) & (ts <= t_end)
-        dense = jax.vmap(lambda time: sol.evaluate(jnp.clip(time, t, t_end)))(ts)
-        samples_u = jnp.where(ahead[:, None], dense, samples_u)
-        steps = jnp.where(fresh, 0, steps) + sol.stats["num_steps"]
-        done = (sol.result != maxed) | (steps >= options.max_steps)
-        out = s.finish(ts, sol.result, t_end, u_end, samples_u, steps)
-        return done, (sol.solver_state, sol.controller_state), steps, samples_u, out
+        return advance_lane(setup(row), ts, fresh, resumed, steps, samples_u, steps_per_round)
 
     first_rows = jnp.where(jnp.arange(lanes) < pending, order[jnp.arange(lanes) % size], size)
-    outputs = SolveOutput(
-        samples=jnp.full((size + 1, points, dim), jnp.nan),  # dimensionless while running
-        status=jnp.full(size + 1, Status.SUCCESS),
-        t_end=jnp.zeros(size + 1),
-        num_steps=jnp.zeros(size + 1, int),
-        y_end=jnp.zeros((size + 1, dim)),
-        stop_index=jnp.zeros(size + 1, int),
-    )
+    outputs = _placeholders(size + 1, points, dim)  # one spare row, written by idle lanes
 
     def running(carry):
         return jnp.any(carry[0] < size)
