@@ -100,6 +100,19 @@ class Result:
     lost_end: float
 
 
+def _cross(a, b):
+    """a x b for 3-vectors (numpy.cross is slow on single vectors)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+def _solve2(A, b):
+    """A^-1 b for a 2 x 2 matrix by Cramer's rule."""
+    det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
+    return np.array([A[1, 1] * b[0] - A[0, 1] * b[1], A[0, 0] * b[1] - A[1, 0] * b[0]]) / det
+
+
 def nearest_point(surface, c, guess=None):
     """Nearest surface point to c: Newton on phi(p) = |c - P(p)|^2 / 2, scipy as a fallback.
 
@@ -112,9 +125,10 @@ def nearest_point(surface, c, guess=None):
         dz = c[2] - surface.f(*p)
         grad_phi = (p - c[:2]) - dz * gr
         hess_phi = np.eye(2) + np.outer(gr, gr) - dz * H
-        if np.linalg.eigvalsh(hess_phi)[0] <= 0.0:
+        det = hess_phi[0, 0] * hess_phi[1, 1] - hess_phi[0, 1] ** 2
+        if hess_phi[0, 0] <= 0.0 or det <= 0.0:  # not a minimum
             break
-        step = np.linalg.solve(hess_phi, grad_phi)
+        step = _solve2(hess_phi, grad_phi)
         p = p - step
         if np.linalg.norm(step) <= 1e-15 * (1.0 + np.linalg.norm(p)):
             return p
@@ -143,7 +157,7 @@ def contact(surface, prm, y, guess=None):
     du[:, :2] = -H  # du[i] = d u / d p_i
     dn = du / s - np.outer(du @ u, u) / s**3  # dn[i] = d n / d p_i
     J = np.array([[1.0, 0.0, gr[0]], [0.0, 1.0, gr[1]]]) + r * dn  # rows d c / d p_i
-    pdot = np.linalg.solve(J @ J.T, J @ v)
+    pdot = _solve2(J @ J.T, J @ v)
     ndot = pdot @ dn
     nh = n[2] * pdot @ H @ pdot - r * ndot @ ndot
     gap = (c - np.array([p[0], p[1], surface.f(*p)])) @ n - r
@@ -151,9 +165,9 @@ def contact(surface, prm, y, guess=None):
 
 
 def _tangents(n):
-    t1 = np.cross(n, np.eye(3)[np.argmin(np.abs(n))])
+    t1 = _cross(n, np.eye(3)[np.argmin(np.abs(n))])
     t1 /= np.linalg.norm(t1)
-    return t1, np.cross(n, t1)
+    return t1, _cross(n, t1)
 
 
 def rolling_solve(prm, y, ct):
@@ -171,8 +185,8 @@ def rolling_solve(prm, y, ct):
     A[3:6, 6:9] = r * np.array([[0, -n[2], n[1]], [n[2], 0, -n[0]], [-n[1], n[0], 0]])
     A[6, 0:3], b[6] = n, ct.nh  # n . a = n . h
     for i, t in enumerate(_tangents(n)):  # t . (a - r wdot x n - r w x ndot) = 0
-        A[7 + i, 0:3], A[7 + i, 3:6] = t, -r * np.cross(n, t)
-        b[7 + i] = r * t @ np.cross(w, ct.ndot)
+        A[7 + i, 0:3], A[7 + i, 3:6] = t, -r * _cross(n, t)
+        b[7 + i] = r * t @ _cross(w, ct.ndot)
     if rubber:  # d/dt (w . n) = 0
         A[3:6, 9], A[9, 3:6], b[9] = -n, n, -w @ ct.ndot
     x = np.linalg.solve(A, b)
@@ -189,7 +203,7 @@ def sliding_solve(prm, y, ct, u):
     A, b = np.zeros((7, 7)), np.zeros(7)
     A[0:3, 0:3], A[0:3, 6], b[2] = m * np.eye(3), -(n - prm.mu_k * u), -m * prm.g
     A[3:6, 3:6] = prm.k * m * r**2 * np.eye(3)
-    A[3:6, 6] = -r * prm.mu_k * np.cross(n, u)  # I wdot = (-r n) x N (n - mu_k u)
+    A[3:6, 6] = -r * prm.mu_k * _cross(n, u)  # I wdot = (-r n) x N (n - mu_k u)
     A[6, 0:3], b[6] = n, ct.nh
     x = np.linalg.solve(A, b)
     return x[0:3], x[3:6], x[6]
@@ -197,7 +211,7 @@ def sliding_solve(prm, y, ct, u):
 
 def slip_velocity(prm, y, n):
     """The contact point's velocity v - r w x n."""
-    return y[3:6] - prm.radius * np.cross(y[6:9], n)
+    return y[3:6] - prm.radius * _cross(y[6:9], n)
 
 
 def energy(prm, y):
@@ -294,7 +308,7 @@ def _impulse(prm, y, n, force_stick=False):
     J = jn * n + jt
     out = y.copy()
     out[3:6] += J / m
-    out[6:9] += np.cross(-r * n, J) / (k * m * r**2)
+    out[6:9] += _cross(-r * n, J) / (k * m * r**2)
     if stick and prm.rolling == "rubber":
         out[6:9] -= (out[6:9] @ n) * n
     return out, stick
@@ -384,7 +398,7 @@ def _check(radius, k, g, m, mu_s, mu_k, e, rolling, landing_speed, max_events):
 
 def simulate(surface_fn, grad_fn, hess_fn, y0, t1, *, radius, k=0.4, g=1.0, m=1.0, mu_s=None,
              mu_k=None, e=0.0, rolling="marble", landing_speed=0.0, max_events=64, t0=0.0,
-             ts=None, num_points=1001):  # fmt: skip
+             ts=None, num_points=1001, rtol=RTOL, atol=ATOL):  # fmt: skip
     """Run the ball from y0 at t0 to t1 through its modes and transitions.
 
     **Arguments:** the height f(x, y), its gradient (2,) and Hessian (2, 2) as float functions;
@@ -405,7 +419,7 @@ def simulate(surface_fn, grad_fn, hess_fn, y0, t1, *, radius, k=0.4, g=1.0, m=1.
     for _ in range(100 * max_events):
         seg = _Segment(surface, prm, mode, u0)
         kinds, fns = zip(*seg.events(), strict=True)
-        sol = solve_ivp(seg.rhs, (t, t1), y, method="DOP853", rtol=RTOL, atol=ATOL,
+        sol = solve_ivp(seg.rhs, (t, t1), y, method="DOP853", rtol=rtol, atol=atol,
                         events=fns, dense_output=True)  # fmt: skip
         if sol.status < 0:
             raise RuntimeError(sol.message)
