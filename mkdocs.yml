@@ -41,6 +41,7 @@ nav:
   - The models: models.md
   - Derivations:
       - Contact forces and statuses: contact-forces.md
+      - Contact modes: contact-modes.md
       - Orbit analysis: orbit-analysis.md
       - Inverse design: inverse-design.md
   - Sweeps at scale: clusters.md
