@@ -202,7 +202,7 @@ def test_rolling_with_unbounded_friction_matches_the_rolling_references(rolling)
     res = simulate(*surface, start, 3.0, radius=R, k=K, rolling=rolling, ts=ts)
     assert res.events == [] and set(res.mode) == {ROLLING}
     ref = marble if rolling == "marble" else reference_ball(height, rates[:4], ts, radius=R, k=K)
-    np.testing.assert_allclose(res.y[:, :3], ref["centre"], atol=1e-9)
+    np.testing.assert_allclose(res.y[:, :3], ref["centre"], atol=1e-10)
     np.testing.assert_allclose(res.energy + res.energy_lost, res.energy[0], rtol=1e-10)
 
 
