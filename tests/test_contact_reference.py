@@ -45,6 +45,11 @@ def landscape(a, b, c, d):
     return f, grad, hess
 
 
+CYLINDER = (  # z = sqrt(1 - x^2), a crest along y
+    lambda x, y: np.sqrt(1.0 - x * x),
+    lambda x, y: np.array([-x / np.sqrt(1.0 - x * x), 0.0]),
+    lambda x, y: np.array([[-1.0 / (1.0 - x * x) ** 1.5, 0.0], [0.0, 0.0]]),
+)
 HILLS = landscape(0.08, 0.25, 1.5, 1.0)  # a hill at the origin in a bowl: every transition
 
 
@@ -73,6 +78,28 @@ def test_billiard_ball_grips_then_rolls():
     np.testing.assert_allclose(grip.y_after[9], v0**2 * K / (2 * (1 + K)), rtol=1e-10)
     np.testing.assert_allclose(res.y_end[3], v0 / (1 + K), rtol=1e-12)
     assert set(res.mode[res.t < t_star]) == {SLIDING} and set(res.mode[res.t > t_star]) == {ROLLING}
+
+
+@pytest.mark.parametrize("rolling", ["marble", "rubber"])
+def test_grip_keeps_the_marble_spin_about_the_normal_and_stops_the_rubber_one(rolling):
+    v0, mu_k, spin = 1.0, 0.3, 2.0
+    start = [0, 0, R, v0, 0, 0, 0, 0, spin]
+    res = simulate(*plane(), start, 1.2, radius=R, k=K, mu_s=0.5, mu_k=mu_k, rolling=rolling,
+                   num_points=3)  # fmt: skip
+    (grip,) = res.events
+    np.testing.assert_allclose(grip.t, K * v0 / ((1 + K) * mu_k * G), rtol=1e-12)
+    kept = spin if rolling == "marble" else 0.0
+    np.testing.assert_allclose(res.y_end[8], kept, atol=1e-14)
+    spin_lost = K * R**2 * (spin**2 - kept**2) / 2  # m = 1
+    np.testing.assert_allclose(res.lost_end, v0**2 * K / (2 * (1 + K)) + spin_lost, rtol=1e-10)
+
+
+def test_a_start_on_a_crest_faster_than_gravity_can_hold_flies():
+    rho = 1.0 + R
+    v0 = 1.2 * np.sqrt(G * rho)  # N = m (g - v0^2 / rho) < 0 at the top
+    res = simulate(*CYLINDER, [0, 0, rho, v0, 0, 0, 0, v0 / R, 0], 0.5, radius=R, k=K, num_points=5)
+    assert res.events == [] and set(res.mode) == {FLYING}
+    np.testing.assert_allclose(res.y_end[:3], [v0 * 0.5, 0, rho - G * 0.125], rtol=1e-12)
 
 
 @pytest.mark.parametrize("e", [0.0, 0.5])
@@ -144,14 +171,9 @@ def test_oblique_impact_with_spin(spin):
 
 
 def test_lift_off_from_a_cylinder_where_the_normal_force_vanishes():
-    rc, v0, rho = 1.0, 0.3, 1.0 + R  # the centre moves on a circle of radius rho
-    cylinder = (
-        lambda x, y: np.sqrt(rc * rc - x * x),
-        lambda x, y: np.array([-x / np.sqrt(rc * rc - x * x), 0.0]),
-        lambda x, y: np.array([[-(rc * rc) / (rc * rc - x * x) ** 1.5, 0.0], [0.0, 0.0]]),
-    )
+    v0, rho = 0.3, 1.0 + R  # the centre moves on a circle of radius rho
     start = np.array([0, 0, rho, v0, 0, 0, 0, v0 / R, 0])
-    res = simulate(*cylinder, start, 10.0, radius=R, k=K, max_events=1)
+    res = simulate(*CYLINDER, start, 10.0, radius=R, k=K, max_events=1)
     cos_phi = (2 + (1 + K) * v0**2 / (G * rho)) / (3 + K)  # energy and N = 0
     (liftoff,) = res.events
     assert (liftoff.kind, liftoff.mode_after) == (LIFTOFF, FLYING)
