@@ -158,7 +158,7 @@ def _enter_contact(surface, prm, y):
     return SLIDING, out, u
 
 
-def _transition(surface, prm, mode, kind, y, seg):
+def _transition(surface, prm, kind, y, seg):
     """Map the state across an event: (kind recorded or None, mode after, state, direction)."""
     ct = contact(surface, prm, y, seg.guess)
     if kind == LIFTOFF:
@@ -248,7 +248,7 @@ def simulate(surface_fn, grad_fn, hess_fn, y0, t1, *, radius, k=0.4, g=1.0, m=1.
         )
         t_ev, y_ev = sol.t_events[i][0], sol.y_events[i][0]
         segments.append((t, t_ev, sol.sol, mode))
-        kind, mode, y, u0 = _transition(surface, prm, mode, kinds[i], y_ev, seg)
+        kind, mode, y, u0 = _transition(surface, prm, kinds[i], y_ev, seg)
         y[9] = y_ev[9] + energy(prm, y_ev) - energy(prm, y)
         t = t_ev
         if kind is not None:
