@@ -10,3 +10,4 @@ from ._fit.fits import compare_fits as compare_fits
 from ._fit.fits import fit_closed_orbits as fit_closed_orbits
 from ._fit.fits import fit_to_orbit as fit_to_orbit
 from ._fit.fits import fit_trajectory as fit_trajectory
+from ._fit.verdict import FitVerdict as FitVerdict

@@ -151,7 +151,8 @@ def test_impossible_target_reports_non_convergence_without_nan():
 def test_step_limit_is_reported():
     steep = sj.RollingSphere(sj.PowerSurface(-0.05, 0.0, -1.0), k=0.0, g=1.0)
     result = sj.fit.fit_to_orbit(steep, TARGET.periapsis_state(), TARGET, steps=2, **ONE_REVOLUTION)
-    assert not result.converged and result.message == "no convergence within 2 steps"
+    assert not result.converged and result.message.startswith("no convergence within 2 steps")
+    assert result.verdict is sj.fit.FitVerdict.BUDGET and "final loss" in result.message
     assert np.isfinite(result.loss) and np.all(np.isfinite(result.y0))
 
 

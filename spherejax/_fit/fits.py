@@ -35,6 +35,7 @@ from .._solve.kernel import SolveOptions
 from .._solve.simulate import simulate
 from .comparison import ModelComparison, compare_fits  # noqa: F401 (public here)
 from .optimise import Parametrisation, adam, levenberg_marquardt
+from .verdict import FTOL, XTOL, FitVerdict, assess, check_judging
 
 DEGENERACY_CONDITION = 1e10
 """Condition number of the column-scaled Gauss-Newton matrix beyond which a selection is
@@ -46,7 +47,9 @@ class FitResult:
     """The outcome of a fit.
 
     **Fields:** `model` and `y0` (fitted); `values` ({path or state name: fitted value});
-    `loss` (final); `history` (loss per step); `steps`; `converged`; `message`; for
+    `loss` (final); `history` (loss per step); `steps`; `converged`; `message` (why the fit
+    ended, the final loss, sigma-hat, the reduced chi^2 where `sigma` was given, and the largest
+    relative parameter change over the last steps); `verdict` (that reason, a `FitVerdict`); for
     `fit_trajectory` also `stderr` ({name: standard error}, NaN where degenerate),
     `estimates` ({name: fitted number}, named like `stderr`: "drag.coeffs[0]", ...),
     `fitted_positions` (the fitted model's positions at the observed times, like `xy_obs`),
@@ -69,6 +72,7 @@ class FitResult:
     noise: float | None = None
     num_residuals: int | None = None
     degenerate: tuple[str, ...] = ()
+    verdict: FitVerdict | None = None
 
 
 def _state_names(model, fit_y0) -> tuple[str, ...]:
@@ -102,13 +106,17 @@ def _optimise(setup, residuals, *, method, steps, rtol, atol, learning_rate, pro
     raise ValueError(f"method must be 'lm' or 'adam', got {method!r}.")
 
 
-def _result(setup, outcome, final_residuals, **extra) -> FitResult:
+def _result(setup, outcome, final_residuals, judging=None, **extra) -> FitResult:
+    """The FitResult; `judging` holds `verdict.assess`'s sigma, status, ftol and xtol."""
     model, y0 = setup.unpack(outcome.u)
     loss = float(0.5 * jnp.sum(jnp.asarray(final_residuals) ** 2))
     values = {k: np.asarray(v) for k, v in setup.physical(outcome.u).items()}
+    size = int(np.size(final_residuals))
+    verdict, message = assess(setup, outcome, loss=loss, num_residuals=size, **(judging or {}))
     return FitResult(
         model=model, y0=np.asarray(y0), values=values, loss=loss, history=outcome.history,
-        steps=outcome.steps, converged=outcome.converged, message=outcome.reason, **extra,
+        steps=outcome.steps, converged=verdict.converged, message=message, verdict=verdict,
+        **extra,
     )  # fmt: skip
 
 
@@ -200,6 +208,8 @@ def fit_to_orbit(
     gradient: str = "reverse",
     progress: bool = True,
     solve_options: SolveOptions | None = None,
+    ftol: float = FTOL,
+    xtol: float = XTOL,
 ) -> FitResult:
     """Fit surface parameters (and optionally y0) so that the orbit is the target ellipse.
 
@@ -217,22 +227,26 @@ def fit_to_orbit(
     `method` "lm" or "adam"; `loss_tol`, the loss below which the target counts as reached;
     `rtol`, `atol`, the optimiser's tolerances; `learning_rate`, `gradient` for Adam;
     `solve_options`, the ODE tolerances and step budget of every solve (`sj.SolveOptions`;
-    default rtol 1e-11, atol 1e-13; the optimiser chooses the adjoint).
+    default rtol 1e-11, atol 1e-13; the optimiser chooses the adjoint); `ftol`, `xtol`, the
+    relative changes of the loss and of every parameter over the last 10 steps below which a
+    fit whose step budget ran out counts as converged (stationary; docs/inverse-design.md).
 
     **Returns:** a `FitResult`; `converged` is False, with the reason, when the optimiser did
     not converge or the loss stayed above `loss_tol`.
     """
     if not isinstance(target, KeplerOrbit):
         raise ValueError(f"target must be a kepler.KeplerOrbit, got {type(target).__name__}.")
+    check_judging(None, ftol, xtol)
     setup = Parametrisation.build(model, y0, params, _state_names(model, fit_y0))
     residuals = _orbit_residuals(setup, target, revolutions, num_points, solve_options)
     outcome = _optimise(
         setup, residuals, method=method, steps=steps, rtol=rtol, atol=atol,
         learning_rate=learning_rate, progress=progress, gradient=gradient,
     )  # fmt: skip
-    result = _result(setup, outcome, _evaluate(residuals(None), outcome.u))
+    judging = dict(ftol=ftol, xtol=xtol)
+    result = _result(setup, outcome, _evaluate(residuals(None), outcome.u), judging)
     if result.converged and result.loss > loss_tol:
-        result.converged = False
+        result.converged, result.verdict = False, FitVerdict.TARGET_NOT_REACHED
         result.message = (
             f"the optimiser stopped at loss {result.loss:.3g} > loss_tol {loss_tol:g}: the "
             f"target is not reached by fitting {', '.join(params)} from this start"
@@ -273,12 +287,17 @@ class _Positions(eqx.Module):
     solve_options: SolveOptions | None
 
     def __call__(self, m, start, adjoint):
+        return self.solve(m, start, adjoint)[0]
+
+    def solve(self, m, start, adjoint):
+        """The residuals and the solve's status."""
         t_obs, observed = self.t_obs, self.observed
         traj = simulate(m, start, t_obs[-1], ts=t_obs, **_solve(self.solve_options, adjoint))
         xyz = jnp.stack([traj.x, traj.y, traj.z], axis=-1)[:, : observed.shape[1]]
         reached = jnp.isfinite(xyz)
         penalty = jnp.max(jnp.abs(observed))
-        return jnp.where(reached, _masked(xyz, reached, 0.0) - observed, penalty).ravel()
+        residuals = jnp.where(reached, _masked(xyz, reached, 0.0) - observed, penalty).ravel()
+        return residuals, traj.status
 
 
 def _position_residuals(t_obs, observed, solve_options=None) -> _Positions:
@@ -316,8 +335,8 @@ class _PhysicalResiduals(eqx.Module):
         start = self.fitted_y0
         for name in self.setup.state_names:
             start = start.at[self.setup.model.state_names.index(name)].set(values[name])
-        r = self.positions(m, start, diffrax.ForwardMode())
-        return r, r  # the Jacobian and, as aux, the residuals in one pass
+        r, status = self.positions.solve(m, start, diffrax.ForwardMode())
+        return r, (r, status)  # the Jacobian and, as aux, the residuals and status in one pass
 
 
 @cacheable
@@ -347,6 +366,9 @@ def fit_trajectory(
     gradient: str = "reverse",
     progress: bool = True,
     solve_options: SolveOptions | None = None,
+    sigma: float | None = None,
+    ftol: float = FTOL,
+    xtol: float = XTOL,
 ) -> FitResult:
     """Identify surface, drag and initial state from observed positions (x, y[, z]) at t_obs.
 
@@ -359,9 +381,11 @@ def fit_trajectory(
     **Arguments:** `model` (any `AbstractModel`: observed positions are the centre's), `y0`
     (the starting guess); `t_obs` (T,) from t0 = 0; `xy_obs` (T, 2) or (T, 3); `params` (paths
     such as "surface.a", "surface.params", "surface.z"); `fit_y0` (True: every component);
-    `steps`; `method`; `solve_options` as for `fit_to_orbit`.
+    `steps`; `method`; `solve_options`, `ftol`, `xtol` as for `fit_to_orbit`; `sigma`, the
+    observations' noise (standard deviation) if known, for the reduced chi^2 in the message.
 
-    **Returns:** a `FitResult` with `stderr`, `covariance`, `noise` and `degenerate`.
+    **Returns:** a `FitResult` with `stderr`, `covariance`, `noise` and `degenerate`; its
+    verdict is SOLVE_FAILED, with the status, when the solve at the fitted parameters fails.
     """
     t_obs = jnp.asarray(t_obs, dtype=float)
     observed = jnp.asarray(xy_obs, dtype=float)
@@ -374,6 +398,7 @@ def fit_trajectory(
     ordered = times.size > 0 and np.all(np.isfinite(times)) and np.all(np.diff(times) >= 0)
     if not (ordered and times[0] >= 0):
         raise ValueError("t_obs must be finite, non-decreasing times from t0 = 0 (at least one).")
+    check_judging(sigma, ftol, xtol)
     setup = Parametrisation.build(model, y0, params, _state_names(model, fit_y0))
     positions = _position_residuals(t_obs, observed, solve_options)
     outcome = _optimise(
@@ -386,12 +411,13 @@ def fit_trajectory(
     fitted_model, fitted_y0 = setup.unpack(outcome.u)
     layout = tuple((k, tuple(np.shape(v))) for k, v in values.items())
     physical = _PhysicalResiduals(setup, positions, fitted_model, fitted_y0, layout)
-    jacobian, final = _jacobian_and_residuals(physical, flat)
+    jacobian, (final, status) = _jacobian_and_residuals(physical, flat)
     covariance, noise, degenerate = _covariance(np.asarray(jacobian), np.asarray(final), names)
     errors = np.full(len(names), np.nan) if covariance is None else np.sqrt(np.diag(covariance))
     stderr = dict(zip(names, errors, strict=True))
+    judging = dict(sigma=sigma, status=int(status), ftol=ftol, xtol=xtol)
     result = _result(
-        setup, outcome, final, stderr=stderr, covariance=covariance, noise=noise,
+        setup, outcome, final, judging, stderr=stderr, covariance=covariance, noise=noise,
         estimates=dict(zip(names, np.asarray(flat).tolist(), strict=True)),
         fitted_positions=np.asarray(observed) + np.asarray(final).reshape(observed.shape),
         num_residuals=int(final.size), degenerate=degenerate,

@@ -123,11 +123,18 @@ class Parametrisation(eqx.Module):
 
 @dataclasses.dataclass
 class OptimiseOutcome:
+    """Where an optimiser ended: `u`, the loss `history` and `trail` (u after each step, a
+    leading axis of steps), `steps`, `converged` and `reason` by the optimiser's own test, and
+    how it `stopped`: "small_step" (that test passed), "flat" (the loss stopped improving),
+    "budget" or "failed" (see `verdict.judge`)."""
+
     u: dict
     history: list
     steps: int
     converged: bool
     reason: str
+    trail: dict
+    stopped: str
 
 
 def _progress(steps: int, progress: bool, desc: str):
@@ -147,19 +154,20 @@ def _lm_run(solver, residuals, u0, steps: int):
     """Up to `steps` steps of `solver` from u0, in one compiled loop, so that its trace is kept
     across processes (the solver's state, which holds a traced function, never leaves it).
 
-    Returns (u, steps taken, done, converged, finite, loss history NaN-padded to `steps`); a step
-    that leaves u non-finite ends the loop with u before it, and is not counted.
+    Returns (u, steps taken, done, converged, finite, loss history NaN-padded to `steps`, and
+    the trail of u after each step, likewise); a step that leaves u non-finite ends the loop
+    with u before it, and is not counted.
     """
     f_struct, aux_struct = jax.eval_shape(_with_no_aux, u0, residuals)
     state = solver.init(_with_no_aux, u0, residuals, _LM_OPTIONS, f_struct, aux_struct, frozenset())
     state, static = eqx.partition(state, eqx.is_array)  # the loop carries arrays only
 
     def running(carry):
-        _, _, i, done, _, finite, _ = carry
+        _, _, i, done, _, finite, _, _ = carry
         return (i < steps) & ~done & finite
 
     def step(carry):
-        u, state, i, _, _, _, history = carry
+        u, state, i, _, _, _, history, trail = carry
         state = eqx.combine(state, static)
         new_u, state, _ = solver.step(_with_no_aux, u, residuals, _LM_OPTIONS, state, frozenset())
         done, result = solver.terminate(
@@ -169,14 +177,17 @@ def _lm_run(solver, residuals, u0, steps: int):
         loss = 0.5 * jnp.sum(state.f_info.residual**2)
         u = jax.tree.map(lambda new, old: jnp.where(finite, new, old), new_u, u)
         history = jnp.where(finite, history.at[i].set(loss), history)
+        trail = jax.tree.map(lambda t, x: jnp.where(finite, t.at[i].set(x), t), trail, u)
         converged = result == optx.RESULTS.successful
         state = eqx.filter(state, eqx.is_array)
-        return u, state, i + finite.astype(i.dtype), done & finite, converged, finite, history
+        done = done & finite
+        return u, state, i + finite.astype(i.dtype), done, converged, finite, history, trail
 
+    trail = jax.tree.map(lambda x: jnp.full((steps, *jnp.shape(x)), jnp.nan), u0)
     start = (u0, state, jnp.asarray(0), jnp.asarray(False), jnp.asarray(False),
-             jnp.asarray(True), jnp.full(steps, jnp.nan))  # fmt: skip
-    u, _, taken, done, converged, finite, history = jax.lax.while_loop(running, step, start)
-    return u, taken, done, converged, finite, history
+             jnp.asarray(True), jnp.full(steps, jnp.nan), trail)  # fmt: skip
+    u, _, taken, done, converged, finite, history, trail = jax.lax.while_loop(running, step, start)
+    return u, taken, done, converged, finite, history, trail
 
 
 def levenberg_marquardt(
@@ -191,19 +202,24 @@ def levenberg_marquardt(
     """
     solver = optx.LevenbergMarquardt(rtol=rtol, atol=atol)
     with _progress(steps, progress, "fit (Levenberg-Marquardt)") as bar:
-        u, taken, done, converged, finite, history = _lm_run(solver, residuals, u0, steps)
+        u, taken, done, converged, finite, history, trail = _lm_run(solver, residuals, u0, steps)
         taken = int(taken)
         history = [float(loss) for loss in np.asarray(history)[:taken]]
+        trail = {key: np.asarray(value)[:taken] for key, value in trail.items()}
         bar.update(taken)
         if history:
             bar.set_postfix(loss=f"{history[-1]:.3e}")
     if not bool(finite):
-        return OptimiseOutcome(u, history, taken, False, "the optimiser produced a non-finite step")
+        reason = "the optimiser produced a non-finite step"
+        return OptimiseOutcome(u, history, taken, False, reason, trail, "failed")
     if bool(done):
         ok = bool(converged)
         reason = "converged" if ok else "the optimiser stopped without converging"
-        return OptimiseOutcome(u, history, taken, ok, reason)
-    return OptimiseOutcome(u, history, steps, False, f"no convergence within {steps} steps")
+        return OptimiseOutcome(
+            u, history, taken, ok, reason, trail, "small_step" if ok else "failed"
+        )
+    reason = f"no convergence within {steps} steps"
+    return OptimiseOutcome(u, history, steps, False, reason, trail, "budget")
 
 
 def adam(
@@ -229,20 +245,27 @@ def adam(
         updates, opt_state = optimiser.update(grad, opt_state, u)
         return optax.apply_updates(u, updates), opt_state, loss
 
-    u, opt_state, history = u0, optimiser.init(u0), []
+    u, opt_state, history, trail = u0, optimiser.init(u0), [], []
     window = 20
+
+    def outcome(taken, converged, reason, stopped):
+        stacked = {key: np.asarray([t[key] for t in trail]).reshape(
+            len(trail), *np.shape(u0[key])) for key in u0}  # fmt: skip
+        return OptimiseOutcome(u, history, taken, converged, reason, stacked, stopped)
+
     with _progress(steps, progress, "fit (Adam)") as bar:
         for i in range(steps):
             new_u, opt_state, loss = step(u, opt_state)
             loss = float(loss)
             if not np.isfinite(loss):
-                return OptimiseOutcome(u, history, i, False, "the loss became non-finite")
+                return outcome(i, False, "the loss became non-finite", "failed")
             history.append(loss)
+            trail.append(u)  # the point whose loss this is
             u = new_u
             bar.update(1)
             bar.set_postfix(loss=f"{loss:.3e}")
             if len(history) > window:
                 before = history[-window - 1]
                 if before - min(history[-window:]) <= rtol * abs(before):
-                    return OptimiseOutcome(u, history, i + 1, True, "converged")
-    return OptimiseOutcome(u, history, steps, False, f"no convergence within {steps} steps")
+                    return outcome(i + 1, True, "converged", "flat")
+    return outcome(steps, False, f"no convergence within {steps} steps", "budget")
