@@ -23,6 +23,8 @@ from ._models.params import parameter_paths as parameter_paths
 from ._models.params import with_parameters as with_parameters
 from ._models.polar import RollingSphere as RollingSphere
 from ._models.stops import Event as Event
+from ._persist.archive import load as load
+from ._persist.archive import save as save
 from ._solve.kernel import SolveOptions as SolveOptions
 from ._solve.simulate import SimulationError as SimulationError
 from ._solve.simulate import simulate as simulate
@@ -39,6 +41,7 @@ from ._surfaces.profiles import PowerSumSurface as PowerSumSurface
 from ._surfaces.profiles import PowerSurface as PowerSurface
 from ._surfaces.profiles import guarded_power as guarded_power
 from ._surfaces.rotating import Rotating as Rotating
+from ._sweep.config import SweepConfig as SweepConfig
 from ._sweep.store import SweepResult as SweepResult
 from ._sweep.sweep import sweep as sweep
 from ._sweep.sweep import sweep_grid as sweep_grid
@@ -65,6 +68,7 @@ __all__ = [
     "SimulationError",
     "SolveOptions",
     "Status",
+    "SweepConfig",
     "SweepResult",
     "Trajectory",
     "analysis",
@@ -73,8 +77,10 @@ __all__ = [
     "get_parameter",
     "guarded_power",
     "kepler",
+    "load",
     "parameter_paths",
     "runtime",
+    "save",
     "simulate",
     "simulate_to_end",
     "sweep",
