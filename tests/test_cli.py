@@ -167,10 +167,14 @@ def test_sweep_sample_config_resumes_from_its_store(examples, capsys, tmp_path):
 
 @pytest.mark.parametrize("name", ["kepler_fit.toml", "trajectory_fit.toml"])
 def test_fit_sample_configs(examples, capsys, name, tmp_path):
-    plot = tmp_path / "fit.png"
-    assert cli.main(["fit", str(examples / name), "--no-progress", "--plot", str(plot)]) == 0
+    plot, saved = tmp_path / "fit.png", tmp_path / "fit.sjz"
+    argv = ["fit", str(examples / name), "--no-progress", "--plot", str(plot)]
+    assert cli.main([*argv, "--save", str(saved)]) == 0
     report = _json(capsys)
     assert report["converged"] and plot.stat().st_size > 10_000
+    fit = spherejax.load(saved)  # the fit itself, as the report gives it
+    assert fit.verdict.name == report["verdict"] and fit.loss == report["loss"]
+    assert {k: np.asarray(v).tolist() for k, v in fit.values.items()} == report["values"]
     if name == "kepler_fit.toml":
         assert abs(report["values"]["surface.a"] + 1) < 1e-3
     else:

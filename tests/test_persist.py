@@ -243,3 +243,19 @@ def test_only_library_objects_are_saved(tmp_path):
         sj.save({"a": np.ones(2)}, tmp_path / "x.sjz")
     with pytest.raises(ValueError, match='functions must be "refuse" or "by_name"'):
         sj.save(MODELS["ball grid"], tmp_path / "x.sjz", functions="pickle")
+
+
+def test_the_command_simulates_a_saved_model_and_refuses_a_bad_file(tmp_path, capsys):
+    from spherejax import cli
+
+    path = sj.save(MODELS["polar power drag"], tmp_path / "model.sjz")
+    argv = ["simulate", "--model", str(path), "--t1", "0.5", "--num-points", "5", "--json"]
+    assert cli.main([*argv, "--y0", "1,0,0,1"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["run"] == str(path) and summary["status"].startswith("SUCCESS")
+    assert cli.main(argv) == 2  # a model without a start
+    assert "give --t1 and, for a saved model, --y0" in capsys.readouterr().err
+    path.write_bytes(path.read_bytes()[:100])
+    assert cli.main([*argv, "--y0", "1,0,0,1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "not loaded: it is truncated" in err, err

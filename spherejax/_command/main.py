@@ -2,11 +2,12 @@
 persistent compilation cache (`spherejax.runtime.start`).
 
     spherejax reproduce --out DIR             every case and orbit of the paper, audited
-    spherejax simulate (CONFIG.toml | --case C) [--friction] [--t1 T] [--plot F] [--animate F]
-                       [--json] [--out F.csv|F.npz|F.nc]
+    spherejax simulate (CONFIG.toml | --case C | --model FILE [--y0 V,...]) [--friction]
+                       [--t1 T] [--plot F] [--animate F] [--json] [--out F.csv|F.npz|F.nc]
     spherejax sweep CONFIG.toml [--plot F] [--scheduler ADDRESS]
                                               a resumable sweep into a zarr store
-    spherejax fit CONFIG.toml [--plot F]      fitted parameters as JSON
+    spherejax fit CONFIG.toml [--plot F] [--save FILE]
+                                              fitted parameters as JSON (the fit to FILE)
 
 Exit codes: 0 for a result (also a physical stop such as LIFTOFF); 1 for a numerical failure
 (MAX_STEPS, NONFINITE) or a fit that did not converge; 2 for bad input, with one line naming
@@ -25,6 +26,7 @@ import warnings
 from .._core.status import NUMERICAL_FAILURES, Status
 from .config import ConfigError
 from .outputs import check_output, write_figure, write_samples
+from .saved import check_save, numbers, saved_model
 
 EPILOG = """configuration files (TOML): [surface] kind = "power" | "revolution" | "paraboloid" |
 "grid", a, h, n, b, file (grid: NPZ of x, y, z or CSV of x,y,z rows); [sphere] k, m, g,
@@ -100,8 +102,10 @@ def _case_or_config(args):
     from .._models import cases
     from . import config as _config
 
-    if (args.config is None) == (args.case is None):
-        raise ConfigError("simulate needs either CONFIG.toml or --case C (not both)")
+    if sum(x is not None for x in (args.config, args.case, args.model)) != 1:
+        raise ConfigError("simulate needs one of CONFIG.toml, --case C or --model FILE")
+    if args.model is not None:
+        return saved_model(args)
     if args.case is not None:
         try:
             case = cases.special_case(args.case, friction=args.friction)
@@ -239,6 +243,7 @@ def _fit(args) -> int:
     from . import config as _config
 
     plot_path = check_output("--plot", args.plot) if args.plot else None
+    save_path = check_save(args.save) if args.save else None
     config = _config.load(args.config)
     model, y0 = _config.model_and_state(config)
     settings = dict(config.get("fit", {}))
@@ -262,8 +267,13 @@ def _fit(args) -> int:
     if plot_path is not None:
         figure = plot.fit_diagnostics(result, t_obs, xy_obs, args.config.name, target=target)
         write_figure(figure, plot_path)
+    if save_path is not None:
+        from .._persist.archive import save
+
+        save(result, save_path)
     report = {
         "converged": result.converged,
+        "verdict": result.verdict.name,
         "message": result.message,
         "steps": result.steps,
         "loss": result.loss,
@@ -295,6 +305,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim = commands.add_parser("simulate", help="one run from a config file or a paper case")
     sim.add_argument("config", nargs="?", type=pathlib.Path, default=None)
     sim.add_argument("--case", help="a special case: 1-7 or 1a")
+    sim.add_argument("--model", help="a model or fit saved by sj.save or fit --save")
+    sim.add_argument("--y0", type=numbers, help="with --model: the start, in state_names' order")
     sim.add_argument("--friction", action="store_true", help="with the paper's air drag")
     sim.add_argument("--t1", type=_positive, default=None, help="duration in s")
     sim.add_argument("--num-points", type=_samples, default=None, help="samples (default 4001)")
@@ -317,6 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
     fit = commands.add_parser("fit", help="a fit described by a config file")
     fit.add_argument("config", type=pathlib.Path)
     fit.add_argument("--plot", help="write a diagnostic figure to this image")
+    fit.add_argument("--save", help="write the FitResult to this file (sj.load reads it)")
     fit.add_argument("--no-progress", action="store_true")
     fit.set_defaults(run=_fit)
     return parser
