@@ -259,3 +259,12 @@ def test_the_command_simulates_a_saved_model_and_refuses_a_bad_file(tmp_path, ca
     assert cli.main([*argv, "--y0", "1,0,0,1"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "not loaded: it is truncated" in err, err
+
+
+def test_a_value_its_class_refuses_is_refused(saved):
+    def slide(body):
+        body["root"]["fields"]["rolling"] = "sliding"
+
+    _rewrite(saved, slide)
+    with pytest.raises(ValueError, match="not loaded: .*rolling"):
+        sj.load(saved)

@@ -149,9 +149,13 @@ def load(path: str | os.PathLike, *, functions: Mapping[str, Callable] | None = 
     for name, fn in given.items():
         if fingerprint(fn, name) != recorded[name]:
             raise _refuse(path, f"the function given for {name} is not the one saved")
+    root = body["root"]
+    if not (isinstance(root, dict) and "class" in root):
+        raise _refuse(path, "it holds no model, FitResult or SweepConfig")
     try:
-        return Decoder(arrays, given).decode(body["root"])
-    except (KeyError, TypeError, ValueError) as error:
-        raise _refuse(
-            path, f"its structure is malformed ({type(error).__name__}: {error})"
-        ) from None
+        return Decoder(arrays, given).decode(root)
+    except ValueError as error:  # an unknown class, or a value its constructor refuses
+        raise _refuse(path, str(error).rstrip(".")) from None
+    except (KeyError, TypeError, AttributeError, IndexError) as error:
+        why = f"its structure is malformed ({type(error).__name__}: {error})"
+        raise _refuse(path, why) from None

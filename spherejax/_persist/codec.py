@@ -26,7 +26,6 @@ from .._fit.verdict import FitVerdict
 from .._models.ball import RollingBall
 from .._models.drag import PowerSeriesDrag
 from .._models.polar import RollingSphere
-from .._solve.kernel import SolveOptions
 from .._surfaces.grid import GridSurface
 from .._surfaces.height_field import HeightField, Paraboloid, Revolution
 from .._surfaces.profiles import FunctionSurface, PowerSumSurface, PowerSurface
@@ -38,7 +37,7 @@ CLASSES: dict[str, type] = {
     for cls in (
         RollingSphere, RollingBall, PowerSeriesDrag, PowerSurface, PowerSumSurface,
         FunctionSurface, HeightField, Paraboloid, Revolution, GridSurface, Rotating,
-        SolveOptions, FitResult, SweepConfig,
+        FitResult, SweepConfig,
     )
 }  # fmt: skip
 """The classes a file may name: the library's models, surfaces, drags, fits and sweeps."""
@@ -165,7 +164,7 @@ class Decoder:
         if name not in CLASSES:
             raise ValueError(
                 f"the file names the class {name!r}, which is not one of the library's classes "
-                f"sj.load knows ({', '.join(sorted(CLASSES))}); it was not loaded."
+                f"sj.load knows ({', '.join(sorted(CLASSES))})"
             )
         fields = {key: self.decode(value) for key, value in node["fields"].items()}
         return CLASSES[name](**fields)
