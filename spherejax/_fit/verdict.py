@@ -13,6 +13,8 @@ import enum
 
 import numpy as np
 
+from .._core.status import Status
+
 WINDOW = 10
 """Steps over which stationarity is judged."""
 FTOL = 1e-6
@@ -163,8 +165,6 @@ def assess(setup, outcome, *, loss, num_residuals, sigma=None, status=None, ftol
 
     **Returns:** `(FitVerdict, message)`.
     """
-    from .._core.status import Status
-
     history = outcome.history
     names, values, scales = _trail_values(setup, outcome.trail, min(WINDOW, len(history) - 1))
     recent = window(history[len(history) - len(values) :], values, names, scales)
@@ -172,7 +172,9 @@ def assess(setup, outcome, *, loss, num_residuals, sigma=None, status=None, ftol
     stats = statistics(loss, num_residuals, p, recent, sigma)
     if status is not None and Status(int(status)) is not Status.SUCCESS:
         failed = Status(int(status))
-        sentence = f"a solve failed at the fitted parameters ({failed.name}): {failed.message}"
+        sentence = (
+            f"a solve failed at the fitted parameters ({failed.name}): {failed.message.rstrip('.')}"
+        )
         return FitVerdict.SOLVE_FAILED, f"{sentence}; {stats}"
     verdict = judge(outcome.stopped, recent, ftol=ftol, xtol=xtol)
     if verdict is FitVerdict.OPTIMISER_FAILED:
