@@ -106,3 +106,15 @@ def test_bad_tolerances_are_refused():
             sj.fit.fit_trajectory(
                 case.model, case.y0, np.asarray([0.0, 1.0]), np.zeros((2, 2)), **kwargs
             )
+
+
+def test_a_fit_whose_solve_fails_says_so_with_its_status():
+    """The real path: the status of the solve at the fitted parameters reaches the verdict."""
+    case = sj.cases.special_case(1)
+    t_obs = np.linspace(0.0, 1.0, 5)
+    result = sj.fit.fit_trajectory(
+        case.model, case.y0, t_obs, np.zeros((5, 2)), params=("surface.a",), fit_y0=False,
+        steps=1, progress=False, solve_options=sj.SolveOptions(max_steps=2),
+    )  # fmt: skip
+    assert result.verdict is FitVerdict.SOLVE_FAILED and not result.converged
+    assert "(MAX_STEPS)" in result.message and np.isfinite(result.loss)
