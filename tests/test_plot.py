@@ -6,7 +6,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 import spherejax as sj
 from spherejax import plot
-from spherejax._plot import figures
+from spherejax._plot import animation, figures
 
 
 @pytest.fixture(scope="module")
@@ -148,7 +148,7 @@ def test_animation_frames_follow_the_motion(tmp_path):
     # Case 1 over 400 s, 28 radial periods: frames spread over all of it would jump 2.7 s each.
     case = sj.cases.special_case(1)
     traj = sj.simulate(case.model, case.y0, case.t1, num_points=20001)
-    times = figures._frame_times(traj, 150)
+    times = animation._frame_times(traj, 150)
     x, y = (np.interp(times, np.asarray(traj.t), np.asarray(c)) for c in (traj.x, traj.y))
     extent = max(np.ptp(np.asarray(traj.x)), np.ptp(np.asarray(traj.y)))
     assert np.max(np.hypot(np.diff(x), np.diff(y))) < extent / 40

@@ -4,7 +4,7 @@ persistent compilation cache (`spherejax.runtime.start`).
     spherejax reproduce --out DIR             every case and orbit of the paper, audited
     spherejax simulate (CONFIG.toml | --case C) [--friction] [--t1 T] [--plot F] [--animate F]
                        [--json] [--out F.csv|F.npz|F.nc]
-    spherejax sweep CONFIG.toml [--plot F] [--scheduler ADDRESS]
+    spherejax sweep CONFIG.toml [--plot F [--plot-field NAME]] [--scheduler ADDRESS]
                                               a resumable sweep into a zarr store
     spherejax fit CONFIG.toml [--plot F]      fitted parameters as JSON
 
@@ -118,6 +118,7 @@ def _case_or_config(args):
 
 def _simulate(args) -> int:
     from .._plot import figures as plot
+    from .._plot.animation import animate
     from .._solve.simulate import simulate_to_end
     from .reproduce import trajectory_summary
 
@@ -147,7 +148,7 @@ def _simulate(args) -> int:
     if "--plot" in paths:
         write_figure(plot.orbit_xy(traj, name), paths["--plot"])
     if "--animate" in paths:
-        plot.animate(traj, paths["--animate"])
+        animate(traj, paths["--animate"])
     if "--out" in paths:
         write_samples(traj, paths["--out"])
     print(json.dumps(summary) if args.json else f"{name}: {summary['status']}")
@@ -185,7 +186,7 @@ def _dask_client(address: str, store: str | None):
 
 
 def _sweep(args) -> int:
-    from .._plot import figures as plot
+    from .._plot.sweep_map import sweep_map
     from .._sweep.store import StoreMismatchError
     from .._sweep.sweep import sweep, sweep_grid
     from . import config as _config
@@ -197,6 +198,16 @@ def _sweep(args) -> int:
     if "axes" not in config.get("sweep", {}) or "t1" not in config.get("run", {}):
         raise ConfigError(f"{args.config}: a sweep needs sweep.axes and run.t1")
     axes = _sweep_axes(config, model)
+    if args.plot_field is not None:
+        known = ["t_end", "num_steps", *model.summary_units()]
+        if args.plot_field not in known:
+            raise ConfigError(
+                f"--plot-field {args.plot_field}: not a summary; one of {', '.join(known)}"
+            )
+        if plot_path is None:
+            raise ConfigError("--plot-field NAME needs --plot FILE to draw it in")
+    if plot_path is not None and not 1 <= len(axes) <= 3:
+        raise ConfigError(f"{args.config}: --plot draws one to three sweep axes, not {len(axes)}")
     y0s, params = sweep_grid(y0, axes, model=model)
     run = {k: v for k, v in config["run"].items() if k != "num_points"}
     store = settings.pop("store", None)
@@ -219,12 +230,7 @@ def _sweep(args) -> int:
     report = {"store": store, "rows": len(result), "outcomes": outcomes}
     report["statuses"] = result.counts()
     if plot_path is not None:
-        if len(axes) != 2:
-            raise ConfigError(
-                f"{args.config}: --plot draws a map of two sweep axes, not {len(axes)}"
-            )
-        (xname, x), (yname, y) = axes.items()
-        figure = plot.sweep_map(x, y, result, str(args.config.name), xlabel=xname, ylabel=yname)
+        figure = sweep_map(result, args.plot_field, model=model, title=str(args.config.name))
         write_figure(figure, plot_path)
     print(json.dumps(report))
     return 0
@@ -306,7 +312,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     swp = commands.add_parser("sweep", help="a sweep described by a config file")
     swp.add_argument("config", type=pathlib.Path)
-    swp.add_argument("--plot", help="write a map of the outcomes over two sweep axes")
+    swp.add_argument("--plot", help="write a map of the sweep over its axes to this image")
+    swp.add_argument(
+        "--plot-field", metavar="NAME", default=None,
+        help="colour the map by this summary (rho_max, t_end, energy_drift, num_steps, ...) "
+        "instead of each row's outcome",
+    )  # fmt: skip
     swp.add_argument("--no-progress", action="store_true")
     swp.add_argument(
         "--scheduler", metavar="ADDRESS",

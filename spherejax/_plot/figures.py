@@ -5,13 +5,10 @@ units: the x-y orbit (Figs. 4-7), the 3-D path on the shaded surface (Figs. 8-14
 and rates against time (Figs. 15-16), energies (Fig. 29), the normal force (Figs. 30-31).
 """
 
-import shutil
-
 import jax
 import jax.numpy as jnp
 import matplotlib
 import numpy as np
-from matplotlib import animation
 from matplotlib.figure import Figure
 
 from .._analysis import orbits as analysis
@@ -114,6 +111,7 @@ def trajectory_3d(traj: Trajectory, title: str | None = None, resolution: int = 
     )  # fmt: skip
     ax.plot(x, y, z, color="C3", lw=1.0)
     _start_and_end(ax, traj, x, y, z)
+    few_ticks(ax)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
@@ -121,6 +119,13 @@ def trajectory_3d(traj: Trajectory, title: str | None = None, resolution: int = 
     fig.colorbar(shaded, ax=ax, shrink=0.6, pad=0.08, label="height z [m]")
     fig.legend(loc="outside lower center", ncols=2, frameon=False)
     return fig
+
+
+def few_ticks(ax, count: int = 4) -> None:
+    """At most `count` major ticks on each axis of a 3-D axes, so that their labels (drawn in
+    perspective, close together) never overlap."""
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(matplotlib.ticker.MaxNLocator(count))
 
 
 def keplerian_deviation(
@@ -132,7 +137,7 @@ def keplerian_deviation(
     period) and `period_error` (relative to Kepler's third law) from quadrature; optionally the
     same measured by integration, drawn as markers. Returns the figure.
     """
-    fig = Figure(figsize=(6, 4.5))
+    fig = Figure(figsize=(6, 4.8), layout="constrained")
     ax = fig.add_subplot()
     ax.loglog(ls, np.abs(precession), "-", color="C0", label="precession per orbit [rad]")
     ax.loglog(ls, np.abs(period_error), "-", color="C1", label="|T / T_Kepler - 1|")
@@ -140,10 +145,10 @@ def keplerian_deviation(
         ax.loglog(ls, np.abs(measured_precession), "o", color="C0", label="precession, integrated")
     if measured_period_error is not None:
         ax.loglog(ls, np.abs(measured_period_error), "s", color="C1", label="period, integrated")
-    ax.set_xlabel(r"$l = \rho_{min} / \sqrt{GM/g}$")
-    ax.set_ylabel("deviation from Kepler")
+    ax.set_xlabel(r"$l = \rho_{min} / \sqrt{GM/g}$ [1]")
+    ax.set_ylabel("deviation from Kepler [1]")
     ax.set_title("the gravity well z = -GM/(g rho): how Keplerian")
-    ax.legend()
+    fig.legend(loc="outside lower center", ncols=2, frameon=False, fontsize="small")
     return fig
 
 
@@ -198,7 +203,7 @@ def energies(traj: Trajectory, title: str | None = None) -> Figure:
     ax.set_xlabel("t [s]")
     ax.set_ylabel("energy [J]")
     _title(ax, traj, title, "energies")
-    ax.legend()
+    fig.legend(loc="outside lower center", ncols=3, frameon=False)
     return fig
 
 
@@ -213,7 +218,7 @@ def normal_force(traj: Trajectory, title: str | None = None) -> Figure:
     ax.set_xlabel("t [s]")
     ax.set_ylabel("normal force [N]")
     _title(ax, traj, title, "normal force (lift-off where N < 0)")
-    ax.legend()
+    fig.legend(loc="outside lower center", ncols=2, frameon=False)
     return fig
 
 
@@ -237,40 +242,7 @@ def effective_potential(model, y0, title: str | None = None, num: int = 400) -> 
     ax.set_xlabel(r"$\rho$ [m]")
     ax.set_ylabel("energy [J]")
     ax.set_title(title or f"effective potential, turning points at {rho_min:.4g}, {rho_max:.4g} m")
-    ax.legend()
-    return fig
-
-
-def sweep_map(
-    x, y, result, title: str | None = None, curves=(), xlabel: str = "x", ylabel: str = "y",
-    model=None,
-) -> Figure:  # fmt: skip
-    """A sweep over a grid drawn as a map of outcomes (colour) with optional curves.
-
-    **Arguments:** `x`, `y`, the grid axes (lengths nx, ny, the sweep built by
-    `sj.sweep_grid` with x slowest); `result`, the `SweepResult`; `curves`, (xs, ys, label)
-    triples drawn on top, e.g. an analytic separatrix; `xlabel`, `ylabel` with units; `model`:
-    given, each cell shows what happened physically (`SweepResult.outcomes`), else its status.
-    """
-    if model is not None:
-        labels = np.asarray(result.outcomes(model))
-    else:
-        labels = np.array([Status(int(c)).name for c in np.asarray(result.status)])
-    grid = labels.reshape(len(x), len(y)).T
-    names = sorted(set(grid.ravel().tolist()))
-    index = np.searchsorted(names, grid)
-    fig = Figure(figsize=(6.4, 4.8), layout="constrained")
-    ax = fig.add_subplot()
-    cmap = matplotlib.colormaps["tab10"].resampled(10)
-    ax.pcolormesh(x, y, index, cmap=cmap, vmin=-0.5, vmax=9.5, shading="nearest")
-    handles = [matplotlib.patches.Patch(color=cmap(i), label=n) for i, n in enumerate(names)]
-    for xs, ys, label in curves:
-        (line,) = ax.plot(xs, ys, "k", lw=1.5, label=label)
-        handles.append(line)
-    fig.legend(handles=handles, loc="outside right upper", fontsize="small", frameon=False)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title or "sweep: outcome of each trajectory")
+    fig.legend(loc="outside lower center", ncols=3, frameon=False)
     return fig
 
 
@@ -318,71 +290,4 @@ def fit_diagnostics(
     right.set_ylabel("y [m]")
     right.legend(loc="upper right", fontsize="small")
     fig.suptitle(title or "fit")
-    return fig
-
-
-def _frame_times(traj: Trajectory, frames: int) -> np.ndarray:
-    """Evenly spaced frame times close enough to follow the motion: at its fastest the sphere
-    moves at most a fiftieth of the path's extent per frame. A long run is animated over its
-    first part, a short one over all of it."""
-    t, x, y, z = _finite(traj, "t", "x", "y", "z")
-    speeds = np.sqrt(np.diff(x) ** 2 + np.diff(y) ** 2 + np.diff(z) ** 2) / np.diff(t)
-    extent = max(np.ptp(x), np.ptp(y), 1e-300)
-    step = extent / (50 * max(float(np.max(speeds, initial=0.0)), 1e-300))
-    return np.linspace(t[0], min(t[-1], t[0] + (frames - 1) * step), frames)
-
-
-def animate(traj: Trajectory, path, frames: int = 150, fps: int = 25) -> Figure:
-    """Animate the sphere rolling on the surface into `path` (.gif by pillow, .mp4 by ffmpeg),
-    with each frame's time in its title and frames close enough to follow the motion (a long
-    run is animated over its first part; see `_frame_times`).
-
-    **Returns:** the figure of the last frame. Raises ValueError for an MP4 without ffmpeg.
-    """
-    path = str(path)
-    if path.endswith(".mp4"):
-        if shutil.which("ffmpeg") is None:
-            raise ValueError("MP4 needs ffmpeg on the PATH; write a .gif instead.")
-        writer = animation.FFMpegWriter(fps=fps)
-    elif path.endswith(".gif"):
-        writer = animation.PillowWriter(fps=fps)
-    else:
-        raise ValueError(f"animate writes .gif or .mp4, got {path!r}.")
-    t, x, y, z = _finite(traj, "t", "x", "y", "z")
-    times = _frame_times(traj, frames)
-    fig = Figure(figsize=(4.8, 4.2), dpi=72, layout="constrained")
-    ax = fig.add_subplot(projection="3d")
-    moving = isinstance(getattr(traj.model, "surface", None), Rotating)
-    if moving:
-        angle = _finite(traj, "t", "x", "y", "z", "surface_angle")[4]
-        angles = np.interp(times, t, angle)
-    sheet = [ax.plot_surface(*_surface_patch(traj, 30), color="0.75", alpha=0.4, linewidth=0)]
-    keep = t <= times[-1]
-    ax.plot(x[keep], y[keep], z[keep], color="C0", lw=0.6, alpha=0.5)
-    (trail,) = ax.plot([], [], [], color="C3", lw=1.5)
-    (ball,) = ax.plot([], [], [], "o", color="k", ms=7)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
-    position = [np.interp(times, t, c) for c in (x, y, z)]
-
-    def update(i):
-        if moving:  # the surface turns under the ball
-            sheet.pop().remove()
-            patch = _surface_patch(traj, 30, angles[i])
-            sheet.append(ax.plot_surface(*patch, color="0.75", alpha=0.4, linewidth=0))
-        start = max(0, i - 15)
-        trail.set_data_3d(*(c[start : i + 1] for c in position))
-        ball.set_data_3d(*(c[i : i + 1] for c in position))
-        ax.set_title(f"t = {times[i]:.2f} s", fontsize="medium")
-
-    # Lay the figure out once, on the first frame, and keep that layout (titles of one width):
-    # with a layout engine, every frame is laid out and drawn twice, which took twice as long.
-    update(0)
-    fig.draw_without_rendering()
-    fig.set_layout_engine(None)
-    with writer.saving(fig, path, dpi=fig.dpi):
-        for i in range(frames):
-            update(i)
-            writer.grab_frame()
     return fig

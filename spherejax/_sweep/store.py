@@ -41,7 +41,9 @@ class SweepResult:
     the model's own per row (`AbstractModel.summaries`), each also an attribute: for both
     models `rho_min`, `rho_max` (distance of the contact from the vertical axis), `z_min` (over
     the samples and the end state) and `energy_drift` (largest |E - E0| relative to
-    T0 + |V0|); `t` (T,) and `ys` (N, T, d) when trajectories were kept.
+    T0 + |V0|); `t` (T,) and `ys` (N, T, d) when trajectories were kept; `axes`, the inputs
+    that vary over the rows by coordinate name (`swept_axes`: `rho0`, `ydot0`, `surface.a`,
+    one value per row), and `units`, the units of those and of every summary by name.
     """
 
     y0: np.ndarray
@@ -53,6 +55,8 @@ class SweepResult:
     summaries: dict[str, np.ndarray]
     t: np.ndarray | None = None
     ys: np.ndarray | None = None
+    axes: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    units: dict[str, str] = dataclasses.field(default_factory=dict)
 
     def __getattr__(self, name: str) -> np.ndarray:
         # Only called when normal lookup fails: the model's summaries by name.
@@ -111,7 +115,13 @@ class SweepResult:
         summaries = {name: read(group[name]) for name in manifest["summaries"]}
         ys = read(group["ys"]) if "ys" in group else None
         t = group["t"][:] if ys is not None else None
-        return cls(y0=read(group["y0"]), params=params, **fields, summaries=summaries, t=t, ys=ys)
+        names = group["status"].attrs.get("coordinates", "").split()
+        axes = {name: group[name][:] for name in names}
+        units = field_units(axes, manifest)
+        return cls(
+            y0=read(group["y0"]), params=params, **fields, summaries=summaries, t=t, ys=ys,
+            axes=axes, units=units,
+        )  # fmt: skip
 
 
 def swept_axes(y0s: np.ndarray, params: dict[str, np.ndarray], state_names) -> dict:
@@ -127,7 +137,7 @@ def swept_axes(y0s: np.ndarray, params: dict[str, np.ndarray], state_names) -> d
 
 PARAMETER_UNITS = {"surface.a": "m^(1-n)", "surface.h": "m", "surface.n": "1", "k": "1"}
 PARAMETER_UNITS |= {"g": "m/s^2", "m": "kg", "mu_static": "1", "rolling_resistance": "1"}
-PARAMETER_UNITS |= {"radius": "m", "surface.z": "m", "surface.b": "1/m"}
+PARAMETER_UNITS |= {"radius": "m", "surface.z": "m", "surface.b": "1/m", "surface.omega": "rad/s"}
 
 
 def _axis_units(name: str, manifest: dict) -> str:
@@ -135,6 +145,13 @@ def _axis_units(name: str, manifest: dict) -> str:
     if name.endswith("0") and name[:-1] in names:
         return manifest["state_units"][names.index(name[:-1])]
     return PARAMETER_UNITS.get(name, "")
+
+
+def field_units(axes: dict, manifest: dict) -> dict[str, str]:
+    """The units of a sweep's swept `axes` (by coordinate name), its solve fields and its
+    summaries, from its manifest (`state_names`, `state_units`, `summaries`); "" where unknown."""
+    units = {name: _axis_units(name, manifest) for name in axes}
+    return units | {"t_end": "s", "num_steps": "1"} | dict(manifest["summaries"])
 
 
 class StoreMismatchError(ValueError):

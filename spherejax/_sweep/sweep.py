@@ -30,7 +30,7 @@ from .._models.params import check_parameters, get_parameter, with_parameters
 from .._models.stops import Event
 from .._solve.kernel import DEFAULT_MAX_STEPS, SolveOptions, initial_statuses, with_initial_statuses
 from .._solve.lanes import solve_lanes
-from .store import SweepResult, SweepStore
+from .store import SweepResult, SweepStore, field_units, swept_axes
 
 FORMAT_VERSION = 4
 """Bumped whenever the stored fields or their meaning change, so that old stores are refused."""
@@ -237,11 +237,12 @@ def sweep(
     size, chunk = len(y0s), int(chunk_size)
     processes, rank = jax.process_count(), jax.process_index()
     writer = None
+    names = list(model.state_names)
+    units = [model.observables[name][0] for name in names]
+    described = dict(state_names=names, state_units=units, summaries=model.summary_units())
     if store is not None:
         manifest = dict(settings, size=size, params=sorted(params), model=eqx.tree_pformat(model))
-        names = list(model.state_names)
-        units = [model.observables[name][0] for name in names]
-        manifest |= dict(state_names=names, state_units=units, summaries=model.summary_units())
+        manifest |= described
         manifest["inputs_sha256"] = fingerprint(
             model, y0s, params, settings, resume=resume, events=events
         )
@@ -291,7 +292,11 @@ def sweep(
     ys = fields.pop("ys", None)
     base = {name: fields.pop(name) for name in ("status", "t_end", "final", "num_steps")}
     t = ts if trajectories else None
-    return SweepResult(y0=y0s, params=params, **base, summaries=fields, t=t, ys=ys)
+    axes = swept_axes(y0s, params, names)
+    return SweepResult(
+        y0=y0s, params=params, **base, summaries=fields, t=t, ys=ys, axes=axes,
+        units=field_units(axes, described),
+    )  # fmt: skip
 
 
 def _empty_fields(model, size: int, ts: np.ndarray, trajectories: bool) -> dict[str, np.ndarray]:
