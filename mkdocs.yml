@@ -43,6 +43,7 @@ nav:
       - Contact forces and statuses: contact-forces.md
       - Orbit analysis: orbit-analysis.md
       - Inverse design: inverse-design.md
+  - Gallery: gallery.md
   - Sweeps at scale: clusters.md
   - Choosing the solver: solvers.md
   - Paper audit: paper-audit.md

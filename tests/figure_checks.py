@@ -6,6 +6,7 @@ import itertools
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.ticker import FixedFormatter
 
 
 def drawn(fig):
@@ -43,13 +44,14 @@ def overlapping_tick_labels(fig) -> list[tuple[str, str]]:
 
 
 def unlabelled_axes(fig) -> list[str]:
-    """The axes (by title) with ticks but no label, or a label without a unit in brackets."""
+    """The axes (by title) with ticks but no label, or numeric ticks and no unit in brackets."""
     missing = []
     for ax in _axes_of(fig):
         for axis in _axis_objects(ax):
             ticks = [t for t in axis.get_ticklabels() if t.get_text().strip()]
             label = axis.get_label().get_text()
-            if ticks and ("[" not in label or "]" not in label):
+            words = isinstance(axis.get_major_formatter(), FixedFormatter)  # categories: no unit
+            if ticks and not label.strip() or ticks and not words and "]" not in label:
                 missing.append(f"{ax.get_title()!r}: {axis.axis_name} reads {label!r}")
     return missing
 

@@ -3,7 +3,7 @@
 Frames are spaced so that the motion can be followed (the ball moves at most a fiftieth of the
 path's extent per frame at its fastest); a run longer than the frames can cover that way is
 animated over its first part, and the call says so in a warning naming the span and the number
-of frames that would cover all of it.
+of frames that would cover all of it; `whole_run=True` spreads the frames over the whole run.
 """
 
 import math
@@ -62,21 +62,27 @@ def _writer(path: str, fps: int):
     raise ValueError(f"animate writes .gif or .mp4, got {path!r}.")
 
 
-def animate(traj: Trajectory, path, frames: int = 150, fps: int = 25) -> Figure:
+def animate(
+    traj: Trajectory, path, frames: int = 150, fps: int = 25, *, whole_run: bool = False
+) -> Figure:
     """Animate the sphere rolling on the surface into `path` (.gif by pillow, .mp4 by ffmpeg),
     640 px wide, the surface shaded in colour by height, each frame's time in its title.
 
-    Frames follow the motion (see `_frame_times`): a run longer than `frames` of them can cover
-    is animated over its first part, with a warning naming that span and the `frames` that
-    would cover the whole run.
+    By default frames follow the motion (see `_frame_times`): a run longer than `frames` of
+    them can cover is animated over its first part, with a warning naming that span and the
+    `frames` that would cover the whole run. `whole_run=True` spreads the frames evenly over
+    the whole run instead (a long run then jumps between frames).
 
     **Returns:** the figure of the last frame. Raises ValueError for an MP4 without ffmpeg.
     """
     path = str(path)
     writer = _writer(path, fps)
     t, x, y, z = _finite(traj, "t", "x", "y", "z")
-    times = _frame_times(traj, frames)
-    _say_span(traj, times)
+    if whole_run:
+        times = np.linspace(t[0], t[-1], frames)
+    else:
+        times = _frame_times(traj, frames)
+        _say_span(traj, times)
     fig = Figure(figsize=(WIDTH_INCHES, HEIGHT_INCHES), dpi=DPI, layout="constrained")
     ax = fig.add_subplot(projection="3d")
     moving = "surface_angle" in traj.model.state_names

@@ -161,6 +161,8 @@ def _plot(result, names, labels, field, model, units, title, curves) -> Figure:
             (line,) = ax.plot(xs, ys, "k", lw=1.5, label=label)
         curve_handles = [line for line in ax.lines if line.get_label() in {c[2] for c in curves}]
         _label_panel(ax, labels[: len(drawn)], field, bar_label, handles, norm)
+        if len(panels) > 1:
+            ax.label_outer()  # the shared axes labelled once, on the outer panels
     legend = (handles if field is None else []) + curve_handles
     if field is not None and early.any():
         legend.append(Line2D([], [], ls="", marker="x", color="k", label="stopped before t1"))

@@ -35,7 +35,7 @@ FIELD_NAMES = {
     "z_min": r"$z_{min}$",
     "t_end": r"$t_{end}$",
     "num_steps": "solver steps",
-    "energy_drift": r"energy drift $\max|E - E_0|$",
+    "energy_drift": "energy drift",
 }
 """How a summary reads on an axis or a colour bar."""
 

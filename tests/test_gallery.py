@@ -1,0 +1,100 @@
+"""The gallery (docs/gallery.md): every figure kind for every model kind, drawn from one short
+solve a model, checked readable (tests/figure_checks.py) and written to docs/gallery/, so that a
+broken figure fails here and shows as a missing picture on the page."""
+
+import pathlib
+import re
+import warnings
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from figure_checks import assert_readable
+
+import spherejax as sj
+from spherejax import plot
+
+GALLERY = pathlib.Path(__file__).parents[1] / "docs" / "gallery"
+PAGE = GALLERY.parent / "gallery.md"
+BOWL = sj.HeightField(lambda x, y, p: 0.3 * x**2 + 0.15 * y**2 + 0.05 * x * y)
+OMEGA = 4.5  # inside the rotating saddle's upper trap window (omega > 4.04 rad/s for k = 0.4)
+
+
+def _models():
+    """name -> (model, y0, t1): the paper's polar model, a ball on a height field, a marble on
+    it, and a ball trapped on a rotating saddle."""
+    case = sj.cases.special_case(1)
+    saddle = sj.RollingBall(sj.Rotating(sj.Paraboloid(1.0, -2.0), OMEGA), k=0.4)
+    start = 0.05  # at rest on the surface, which moves at omega e_z x p
+    return {
+        "polar": (case.model, case.y0, 10.0),
+        "height_field": (sj.RollingBall(BOWL, k=0.4), [1.0, 0.0, 0.0, 0.5], 10.0),
+        "marble": (
+            sj.RollingBall(BOWL, k=0.4, radius=0.1, rolling="marble"),
+            [1.0, 0.0, 0.0, 0.5, 0.0],
+            10.0,
+        ),
+        "rotating_saddle": (
+            saddle,
+            [start, -OMEGA * start, start, OMEGA * start, 0.0],
+            10.0,
+        ),
+    }
+
+
+TRAJECTORY_FIGURES = {
+    "orbit_xy": plot.orbit_xy,
+    "trajectory_3d": lambda traj: plot.trajectory_3d(traj, resolution=30),
+    "coordinates": plot.coordinates,
+    "energies": plot.energies,
+    "normal_force": plot.normal_force,
+}
+"""The figures of one trajectory, drawn for every model kind."""
+
+
+def _save(fig, name: str) -> pathlib.Path:
+    assert_readable(fig)
+    path = GALLERY / f"{name}.png"
+    fig.savefig(path, dpi=80)
+    return path
+
+
+@pytest.fixture(scope="module")
+def written():
+    GALLERY.mkdir(exist_ok=True)
+    return set()
+
+
+@pytest.mark.parametrize("kind", list(_models()))
+def test_every_figure_of_every_model_kind(kind, written):
+    model, y0, t1 = _models()[kind]
+    traj = sj.simulate(model, jnp.asarray(y0), t1, num_points=401)
+    assert int(traj.status) == sj.Status.SUCCESS, traj.message
+    for figure, draw in TRAJECTORY_FIGURES.items():
+        written.add(_save(draw(traj), f"{kind}_{figure}").name)
+    if kind == "polar":
+        written.add(_save(plot.effective_potential(model, y0), f"{kind}_effective_potential").name)
+    if kind == "rotating_saddle":  # the moving surface, animated over its whole run
+        path = GALLERY / f"{kind}_animation.gif"
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # the whole run: no warning of a shorter span
+            last = plot.animate(traj, path, frames=40, fps=10, whole_run=True)
+        assert last.axes[0].get_title() == f"t = {t1:.2f} s of {t1:.4g} s"
+        assert path.stat().st_size < 5_000_000
+        written.add(path.name)
+
+
+def test_sweep_maps(written):
+    case = sj.cases.special_case(6)
+    y0s, _ = sj.sweep_grid(case.y0, {"rho": [0.4, 0.6], "phidot": [0.1, 0.5, 1.0]})
+    result = sj.sweep(case.model, y0s, 5.0, progress=False)
+    written.add(_save(plot.sweep_map(result, model=case.model), "polar_sweep_outcomes").name)
+    written.add(_save(plot.sweep_map(result, "rho_max"), "polar_sweep_rho_max").name)
+
+
+def test_the_page_shows_every_picture_written(written):
+    if len(written) < 4 * len(TRAJECTORY_FIGURES):
+        pytest.skip("runs after the gallery's figures (the whole module)")
+    shown = set(re.findall(r"\(gallery/([^)]+)\)", PAGE.read_text()))
+    assert shown == written
+    assert all(np.asarray((GALLERY / name).stat().st_size) > 0 for name in shown)
