@@ -6,7 +6,6 @@ import itertools
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.ticker import FixedFormatter
 
 
 def drawn(fig):
@@ -22,16 +21,30 @@ def _axis_objects(ax):
     return [ax.xaxis, ax.yaxis] + ([ax.zaxis] if ax.name == "3d" else [])
 
 
+def _shown_tick_labels(axis):
+    """The tick labels an axis draws: those with text at ticks inside its view interval."""
+    low, high = sorted(axis.get_view_interval())
+    slack = 1e-9 * max(abs(low), abs(high), 1e-300)
+    shown = []
+    for locs, labels in (
+        (axis.get_majorticklocs(), axis.get_majorticklabels()),
+        (axis.get_minorticklocs(), axis.get_minorticklabels()),
+    ):
+        for loc, label in zip(locs, labels, strict=False):
+            inside = low - slack <= loc <= high + slack
+            if inside and label.get_visible() and label.get_text().strip():
+                shown.append(label)
+    return shown
+
+
 def _tick_boxes(fig):
     renderer = fig.canvas.get_renderer()
-    boxes = []
-    for ax in _axes_of(fig):
-        for axis in _axis_objects(ax):
-            labels = axis.get_ticklabels(minor=False) + axis.get_ticklabels(minor=True)
-            for label in labels:
-                if label.get_visible() and label.get_text().strip():
-                    boxes.append((label.get_text(), label.get_window_extent(renderer)))
-    return boxes
+    return [
+        (label.get_text(), label.get_window_extent(renderer))
+        for ax in _axes_of(fig)
+        for axis in _axis_objects(ax)
+        for label in _shown_tick_labels(axis)
+    ]
 
 
 def overlapping_tick_labels(fig) -> list[tuple[str, str]]:
@@ -43,14 +56,22 @@ def overlapping_tick_labels(fig) -> list[tuple[str, str]]:
     ]
 
 
+def _numeric(text: str) -> bool:
+    try:
+        float(text.replace("\N{MINUS SIGN}", "-").replace("$", "").split("^")[0].strip())
+    except ValueError:
+        return "10^" in text.replace("{", "")  # a log axis's $\mathdefault{10^{-3}}$
+    return True
+
+
 def unlabelled_axes(fig) -> list[str]:
     """The axes (by title) with ticks but no label, or numeric ticks and no unit in brackets."""
     missing = []
     for ax in _axes_of(fig):
         for axis in _axis_objects(ax):
-            ticks = [t for t in axis.get_ticklabels() if t.get_text().strip()]
+            ticks = _shown_tick_labels(axis)
             label = axis.get_label().get_text()
-            words = isinstance(axis.get_major_formatter(), FixedFormatter)  # categories: no unit
+            words = not any(_numeric(t.get_text()) for t in ticks)  # categories need no unit
             if ticks and not label.strip() or ticks and not words and "]" not in label:
                 missing.append(f"{ax.get_title()!r}: {axis.axis_name} reads {label!r}")
     return missing
@@ -77,7 +98,8 @@ def legends_over_data(fig) -> list[str]:
             box = legend.get_window_extent(renderer)
             points = _points(ax)
             points = points[np.all(np.isfinite(points), axis=1)]
-            if np.any(box.contains(*points.T)):
+            x, y = points.T
+            if np.any((box.x0 <= x) & (x <= box.x1) & (box.y0 <= y) & (y <= box.y1)):
                 found.append(f"the legend of {ax.get_title()!r} covers data")
     for legend in fig.legends:
         box = legend.get_window_extent(renderer)

@@ -13,8 +13,10 @@ import warnings
 import matplotlib
 import numpy as np
 from matplotlib import animation
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
+from PIL import Image
 
 from .._solve.trajectory import Trajectory
 from .figures import _finite, _surface_patch, few_ticks
@@ -52,20 +54,39 @@ def _say_span(traj: Trajectory, times: np.ndarray) -> None:
         )
 
 
-def _writer(path: str, fps: int):
-    if path.endswith(".mp4"):
-        if shutil.which("ffmpeg") is None:
-            raise ValueError("MP4 needs ffmpeg on the PATH; write a .gif instead.")
-        return animation.FFMpegWriter(fps=fps)
-    if path.endswith(".gif"):
-        return animation.PillowWriter(fps=fps)
-    raise ValueError(f"animate writes .gif or .mp4, got {path!r}.")
+def _write_gif(fig: Figure, path: str, frames: int, fps: int, update) -> None:
+    """Draw each frame and write them as a GIF with one palette and no dithering, so that a
+    frame differs from the last only where something moved (and the file stays small)."""
+    canvas = FigureCanvasAgg(fig)
+
+    def frame(i):
+        update(i)
+        canvas.draw()
+        return Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3])
+
+    end, start = frame(frames - 1), frame(0)  # the colours of both ends make the palette
+    both = Image.fromarray(np.concatenate([np.asarray(start), np.asarray(end)]))
+    palette = both.quantize(colors=255, dither=Image.Dither.NONE)
+    images = [start.quantize(palette=palette, dither=Image.Dither.NONE)]
+    for i in range(1, frames):
+        images.append(frame(i).quantize(palette=palette, dither=Image.Dither.NONE))
+    images[0].save(
+        path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0
+    )
+
+
+def _write_mp4(fig: Figure, path: str, frames: int, fps: int, update) -> None:
+    writer = animation.FFMpegWriter(fps=fps)
+    with writer.saving(fig, path, dpi=fig.dpi):
+        for i in range(frames):
+            update(i)
+            writer.grab_frame()
 
 
 def animate(
     traj: Trajectory, path, frames: int = 150, fps: int = 25, *, whole_run: bool = False
 ) -> Figure:
-    """Animate the sphere rolling on the surface into `path` (.gif by pillow, .mp4 by ffmpeg),
+    """Animate the sphere rolling on the surface into `path` (.gif, or .mp4 by ffmpeg),
     640 px wide, the surface shaded in colour by height, each frame's time in its title.
 
     By default frames follow the motion (see `_frame_times`): a run longer than `frames` of
@@ -76,7 +97,10 @@ def animate(
     **Returns:** the figure of the last frame. Raises ValueError for an MP4 without ffmpeg.
     """
     path = str(path)
-    writer = _writer(path, fps)
+    if path.endswith(".mp4") and shutil.which("ffmpeg") is None:
+        raise ValueError("MP4 needs ffmpeg on the PATH; write a .gif instead.")
+    if not path.endswith((".gif", ".mp4")):
+        raise ValueError(f"animate writes .gif or .mp4, got {path!r}.")
     t, x, y, z = _finite(traj, "t", "x", "y", "z")
     if whole_run:
         times = np.linspace(t[0], t[-1], frames)
@@ -118,8 +142,6 @@ def animate(
     update(0)
     fig.draw_without_rendering()
     fig.set_layout_engine(None)
-    with writer.saving(fig, path, dpi=fig.dpi):
-        for i in range(frames):
-            update(i)
-            writer.grab_frame()
+    (_write_gif if path.endswith(".gif") else _write_mp4)(fig, path, frames, fps, update)
+    update(frames - 1)
     return fig
