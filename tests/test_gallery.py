@@ -17,7 +17,7 @@ from spherejax import plot
 GALLERY = pathlib.Path(__file__).parents[1] / "docs" / "gallery"
 PAGE = GALLERY.parent / "gallery.md"
 BOWL = sj.HeightField(lambda x, y, p: 0.3 * x**2 + 0.15 * y**2 + 0.05 * x * y)
-OMEGA = 4.5  # inside the rotating saddle's upper trap window (omega > 4.04 rad/s for k = 0.4)
+OMEGA = 1.04  # inside the rotating saddle's trap window 1 < omega < 1.083 rad/s (k = 0.4, g = 1)
 
 
 def _models():
@@ -25,7 +25,7 @@ def _models():
     it, and a ball trapped on a rotating saddle."""
     case = sj.cases.special_case(1)
     saddle = sj.RollingBall(sj.Rotating(sj.Paraboloid(1.0, -2.0), OMEGA), k=0.4)
-    start = 0.05  # at rest on the surface, which moves at omega e_z x p
+    start = 2e-3  # at rest in the lab, near the centre (tests/test_rotating.py: trapped)
     return {
         "polar": (case.model, case.y0, 10.0),
         "height_field": (sj.RollingBall(BOWL, k=0.4), [1.0, 0.0, 0.0, 0.5], 10.0),
@@ -36,8 +36,8 @@ def _models():
         ),
         "rotating_saddle": (
             saddle,
-            [start, -OMEGA * start, start, OMEGA * start, 0.0],
-            10.0,
+            [start, 0.0, start, 0.0, 0.0],
+            30.0,
         ),
     }
 
@@ -47,9 +47,11 @@ TRAJECTORY_FIGURES = {
     "trajectory_3d": lambda traj: plot.trajectory_3d(traj, resolution=30),
     "coordinates": plot.coordinates,
     "energies": plot.energies,
-    "normal_force": plot.normal_force,
 }
 """The figures of one trajectory, drawn for every model kind."""
+POLAR_ONLY = {"normal_force": plot.normal_force}
+"""Figures drawn for the polar model only: `normal_force` also draws the paper's eq. (61), which
+a ball on a height field does not have."""
 
 
 def _save(fig, name: str) -> pathlib.Path:
@@ -70,7 +72,8 @@ def test_every_figure_of_every_model_kind(kind, written):
     model, y0, t1 = _models()[kind]
     traj = sj.simulate(model, jnp.asarray(y0), t1, num_points=401)
     assert int(traj.status) == sj.Status.SUCCESS, traj.message
-    for figure, draw in TRAJECTORY_FIGURES.items():
+    figures = TRAJECTORY_FIGURES | (POLAR_ONLY if kind == "polar" else {})
+    for figure, draw in figures.items():
         written.add(_save(draw(traj), f"{kind}_{figure}").name)
     if kind == "polar":
         written.add(_save(plot.effective_potential(model, y0), f"{kind}_effective_potential").name)
@@ -86,7 +89,8 @@ def test_every_figure_of_every_model_kind(kind, written):
 
 def test_sweep_maps(written):
     case = sj.cases.special_case(6)
-    y0s, _ = sj.sweep_grid(case.y0, {"rho": [0.4, 0.6], "phidot": [0.1, 0.5, 1.0]})
+    axes = {"rho": np.linspace(0.3, 0.9, 8), "phidot": np.linspace(0.05, 1.2, 10)}
+    y0s, _ = sj.sweep_grid(case.y0, axes)
     result = sj.sweep(case.model, y0s, 5.0, progress=False)
     written.add(_save(plot.sweep_map(result, model=case.model), "polar_sweep_outcomes").name)
     written.add(_save(plot.sweep_map(result, "rho_max"), "polar_sweep_rho_max").name)

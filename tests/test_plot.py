@@ -145,7 +145,9 @@ def test_sweep_map_and_fit_diagnostics(case6_sweep):
         model=well, y0=np.asarray(target.periapsis_state()), values={"surface.a": np.asarray(-1.0)},
         loss=1e-9, history=[1.0, 1e-3, 1e-9], steps=3, converged=True, message="converged",
     )  # fmt: skip
-    left, right = _drawn(plot.fit_diagnostics(fake, target=target)).axes
+    diagnostics = _drawn(plot.fit_diagnostics(fake, target=target))
+    assert not legends_over_data(diagnostics) and not overlapping_tick_labels(diagnostics)
+    left, right = diagnostics.axes
     assert left.get_yscale() == "log" and len(left.lines[0].get_ydata()) == 3
     assert "surface.a = -1" in left.texts[0].get_text()
     fitted, ellipse = right.lines  # the exact well's orbit lies on the target ellipse
