@@ -22,15 +22,17 @@ def _axis_objects(ax):
 
 
 def _shown_tick_labels(axis):
-    """The tick labels an axis draws: those with text at ticks inside its view interval."""
+    """The tick labels an axis drew: those with text at ticks inside its view interval, read
+    from its ticks as drawn (`get_ticklabels` would first move a 3-D axis's labels back)."""
     low, high = sorted(axis.get_view_interval())
     slack = 1e-9 * max(abs(low), abs(high), 1e-300)
     shown = []
-    for locs, labels in (
-        (axis.get_majorticklocs(), axis.get_majorticklabels()),
-        (axis.get_minorticklocs(), axis.get_minorticklabels()),
+    for locs, ticks in (
+        (axis.get_majorticklocs(), axis.majorTicks),
+        (axis.get_minorticklocs(), axis.minorTicks),
     ):
-        for loc, label in zip(locs, labels, strict=False):
+        for loc, tick in zip(locs, ticks, strict=False):
+            label = tick.label1
             inside = low - slack <= loc <= high + slack
             if inside and label.get_visible() and label.get_text().strip():
                 shown.append(label)

@@ -303,6 +303,12 @@ def test_the_checks_catch_overlapping_ticks_and_a_legend_over_data():
     ax.legend(loc="center")
     _drawn(fig)
     assert overlapping_tick_labels(fig) and legends_over_data(fig)
+    # A 3-D axes with matplotlib's default ticks: "-1.00-0.75-0.50" along x, as trajectory_3d had.
+    fig = Figure(figsize=(6.4, 5.2), layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    grid_x, grid_y = np.meshgrid(np.linspace(-1, 1, 9), np.linspace(-0.5, 0.5, 9))
+    ax.plot_surface(grid_x, grid_y, grid_x**2 - grid_y**2)
+    assert ("\N{MINUS SIGN}1.00", "\N{MINUS SIGN}0.75") in overlapping_tick_labels(_drawn(fig))
 
 
 def test_surfaces_are_shaded_in_colour_and_animations_are_wide_and_small(tmp_path, traj):

@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 from .._solve.trajectory import Trajectory
-from .figures import _finite, _surface_patch, few_ticks
+from .figures import _finite, _surface_patch, label_3d
 
 WIDTH_INCHES, HEIGHT_INCHES, DPI = 6.4, 5.6, 100
 """640 x 560 pixels a frame."""
@@ -122,10 +122,7 @@ def animate(
     ax.plot(x[keep], y[keep], z[keep], color="C0", lw=0.6, alpha=0.5)
     (trail,) = ax.plot([], [], [], color="C3", lw=1.5)
     (ball,) = ax.plot([], [], [], "o", color="k", ms=7)
-    few_ticks(ax)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
+    label_3d(ax)
     position = [np.interp(times, t, c) for c in (x, y, z)]
 
     def update(i):

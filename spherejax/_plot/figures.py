@@ -111,21 +111,31 @@ def trajectory_3d(traj: Trajectory, title: str | None = None, resolution: int = 
     )  # fmt: skip
     ax.plot(x, y, z, color="C3", lw=1.0)
     _start_and_end(ax, traj, x, y, z)
-    few_ticks(ax)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
+    label_3d(ax)
     _title(ax, traj, title, "path on the surface")
     fig.colorbar(shaded, ax=ax, shrink=0.6, pad=0.08, label="height z [m]")
     fig.legend(loc="outside lower center", ncols=2, frameon=False)
     return fig
 
 
-def few_ticks(ax, count: int = 4) -> None:
-    """At most `count` major ticks on each axis of a 3-D axes, so that their labels (drawn in
-    perspective, close together) never overlap."""
-    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+def label_3d(ax, count: int = 4) -> None:
+    """Label a 3-D axes "x [m]", "y [m]", "z [m]" with at most `count` ticks an axis, an axis
+    spanning less than 10 cm in mm (less than 0.1 mm in um): short tick labels, which drawn in
+    perspective never overlap."""
+    for axis, name, limits in zip(
+        (ax.xaxis, ax.yaxis, ax.zaxis), "xyz", (ax.get_xlim3d(), ax.get_ylim3d(), ax.get_zlim3d()),
+        strict=True,
+    ):  # fmt: skip
+        size = max(abs(v) for v in limits)
+        unit, scale = ("m", 1.0) if size >= 0.1 else ("mm", 1e3) if size >= 1e-4 else ("um", 1e6)
         axis.set_major_locator(matplotlib.ticker.MaxNLocator(count))
+        if scale != 1.0:
+            axis.set_major_formatter(
+                matplotlib.ticker.FuncFormatter(
+                    lambda v, _, s=scale: f"{v * s:.3g}".replace("-", "\N{MINUS SIGN}")
+                )
+            )
+        axis.set_label_text(f"{name} [{unit}]")
 
 
 def keplerian_deviation(
