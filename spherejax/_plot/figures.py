@@ -172,6 +172,7 @@ STATE_LABELS = {
     "y": "contact y [m]",
     "ydot": r"$\dot y$ [m/s]",
     "spin": r"spin $r\,\omega\cdot\hat n$ [m/s]",
+    "surface_angle": r"surface's angle $\theta$ [rad]",
 }
 
 
@@ -298,6 +299,7 @@ def fit_diagnostics(
     right.set_aspect("equal", adjustable="datalim")
     right.set_xlabel("x [m]")
     right.set_ylabel("y [m]")
-    right.legend(loc="upper right", fontsize="small")
+    fig.legend(*right.get_legend_handles_labels(), loc="outside lower right", ncols=2,
+               fontsize="small", frameon=False)  # fmt: skip
     fig.suptitle(title or "fit")
     return fig
