@@ -116,7 +116,7 @@ class SweepResult:
         ys = read(group["ys"]) if "ys" in group else None
         t = group["t"][:] if ys is not None else None
         names = group["status"].attrs.get("coordinates", "").split()
-        axes = {name: group[name][:] for name in names}
+        axes = {name: read(group[name]) for name in names}
         units = field_units(axes, manifest)
         return cls(
             y0=read(group["y0"]), params=params, **fields, summaries=summaries, t=t, ys=ys,
