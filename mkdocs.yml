@@ -45,6 +45,7 @@ nav:
       - Orbit analysis: orbit-analysis.md
       - Inverse design: inverse-design.md
   - Architecture: architecture.md
+  - Gallery: gallery.md
   - Sweeps at scale: clusters.md
   - Choosing the solver: solvers.md
   - Paper audit: paper-audit.md

@@ -29,7 +29,7 @@ from .._models.stops import Event
 from .._solve.kernel import DEFAULT_MAX_STEPS
 from .chunks import padded_rows, run_chunk, solve_arguments
 from .dask_engine import run_on_cluster
-from .store import SweepResult, SweepStore
+from .store import SweepResult, SweepStore, field_units, swept_axes
 
 FORMAT_VERSION = 4
 """Bumped whenever the stored fields or their meaning change, so that old stores are refused."""
@@ -168,7 +168,7 @@ def sweep(
         multihost_utils.sync_global_devices("spherejax sweep written")
     if writer is not None:
         return SweepResult.load(store, lazy=lazy)
-    return _in_memory_result(y0s, params, fields, ts if trajectories else None)
+    return _in_memory_result(model, y0s, params, fields, ts if trajectories else None)
 
 
 def _check_options(events, chunk_size, num_points, t0, t1, store, lazy, client) -> None:
@@ -189,13 +189,18 @@ def _manifest(model, y0s, params, settings, events, resume) -> dict:
     """What a store records of its sweep, with the hash of every input that a resumed sweep
     must share."""
     manifest = dict(settings, size=len(y0s), params=sorted(params), model=eqx.tree_pformat(model))
-    names = list(model.state_names)
-    units = [model.observables[name][0] for name in names]
-    manifest |= dict(state_names=names, state_units=units, summaries=model.summary_units())
+    manifest |= _described(model)
     manifest["inputs_sha256"] = fingerprint(
         model, y0s, params, settings, resume=resume, events=events
     )
     return manifest
+
+
+def _described(model) -> dict:
+    """The names and units of a sweep's state and summaries."""
+    names = list(model.state_names)
+    units = [model.observables[name][0] for name in names]
+    return dict(state_names=names, state_units=units, summaries=model.summary_units())
 
 
 def _open_store(store, manifest, y0s, params, ts, resume) -> SweepStore:
@@ -242,10 +247,14 @@ def _run_here(model, y0s, params, solve_args, chunks, writer, bar) -> dict | Non
     return fields
 
 
-def _in_memory_result(y0s, params, fields: dict, t) -> SweepResult:
+def _in_memory_result(model, y0s, params, fields: dict, t) -> SweepResult:
     ys = fields.pop("ys", None)
     base = {name: fields.pop(name) for name in ("status", "t_end", "final", "num_steps")}
-    return SweepResult(y0=y0s, params=params, **base, summaries=fields, t=t, ys=ys)
+    axes = swept_axes(y0s, params, model.state_names)
+    return SweepResult(
+        y0=y0s, params=params, **base, summaries=fields, t=t, ys=ys, axes=axes,
+        units=field_units(axes, _described(model)),
+    )  # fmt: skip
 
 
 def _empty_fields(model, size: int, ts: np.ndarray, trajectories: bool) -> dict[str, np.ndarray]:
