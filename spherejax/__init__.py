@@ -4,44 +4,49 @@ The physics follows D. M. Marín Quiroz, "Motion of a rolling sphere on an azimu
 symmetric surface", Rev. Mex. Fís. E (2019) 128–151 (see docs/paper.md): a small sphere rolls on
 an axisymmetric surface z = f(rho) (point contact, no spin about the normal) under gravity,
 optionally with air drag that is a power series in speed.
+
+The names below are imported when first used (PEP 562), so that `import spherejax` loads neither
+JAX nor equinox and `spherejax.runtime.start()` can set up the process before they load.
 """
 
+import importlib
 from importlib import metadata as _metadata
 
-from . import analysis as analysis
-from . import cases as cases
-from . import fit as fit
-from . import kepler as kepler
-from . import runtime as runtime
-from ._core.status import Status as Status
-from ._models.abstract import AbstractModel as AbstractModel
-from ._models.ball import RollingBall as RollingBall
-from ._models.drag import AbstractDrag as AbstractDrag
-from ._models.drag import PowerSeriesDrag as PowerSeriesDrag
-from ._models.params import get_parameter as get_parameter
-from ._models.params import parameter_paths as parameter_paths
-from ._models.params import with_parameters as with_parameters
-from ._models.polar import RollingSphere as RollingSphere
-from ._models.stops import Event as Event
-from ._solve.kernel import SolveOptions as SolveOptions
-from ._solve.simulate import SimulationError as SimulationError
-from ._solve.simulate import simulate as simulate
-from ._solve.simulate import simulate_to_end as simulate_to_end
-from ._solve.trajectory import Trajectory as Trajectory
-from ._surfaces.grid import GridSurface as GridSurface
-from ._surfaces.height_field import AbstractHeightField as AbstractHeightField
-from ._surfaces.height_field import HeightField as HeightField
-from ._surfaces.height_field import Paraboloid as Paraboloid
-from ._surfaces.height_field import Revolution as Revolution
-from ._surfaces.profiles import AbstractSurface as AbstractSurface
-from ._surfaces.profiles import FunctionSurface as FunctionSurface
-from ._surfaces.profiles import PowerSumSurface as PowerSumSurface
-from ._surfaces.profiles import PowerSurface as PowerSurface
-from ._surfaces.profiles import guarded_power as guarded_power
-from ._surfaces.rotating import Rotating as Rotating
-from ._sweep.store import SweepResult as SweepResult
-from ._sweep.sweep import sweep as sweep
-from ._sweep.sweep import sweep_grid as sweep_grid
+_SUBMODULES = ("analysis", "cases", "fit", "kepler", "runtime")
+"""The public faces that are modules of this package."""
+
+_NAMES = {
+    "AbstractDrag": "._models.drag",
+    "AbstractHeightField": "._surfaces.height_field",
+    "AbstractModel": "._models.abstract",
+    "AbstractSurface": "._surfaces.profiles",
+    "Event": "._models.stops",
+    "FunctionSurface": "._surfaces.profiles",
+    "GridSurface": "._surfaces.grid",
+    "HeightField": "._surfaces.height_field",
+    "Paraboloid": "._surfaces.height_field",
+    "PowerSeriesDrag": "._models.drag",
+    "PowerSumSurface": "._surfaces.profiles",
+    "PowerSurface": "._surfaces.profiles",
+    "Revolution": "._surfaces.height_field",
+    "Rotating": "._surfaces.rotating",
+    "RollingBall": "._models.ball",
+    "RollingSphere": "._models.polar",
+    "SimulationError": "._solve.simulate",
+    "SolveOptions": "._solve.kernel",
+    "Status": "._core.status",
+    "SweepResult": "._sweep.store",
+    "Trajectory": "._solve.trajectory",
+    "get_parameter": "._models.params",
+    "guarded_power": "._surfaces.profiles",
+    "parameter_paths": "._models.params",
+    "simulate": "._solve.simulate",
+    "simulate_to_end": "._solve.simulate",
+    "sweep": "._sweep.sweep",
+    "sweep_grid": "._sweep.sweep",
+    "with_parameters": "._models.params",
+}
+"""Each public name that is not a module, and the module that defines it."""
 
 __version__ = _metadata.version("spherejax")
 
@@ -81,3 +86,19 @@ __all__ = [
     "sweep_grid",
     "with_parameters",
 ]
+
+
+def __getattr__(name: str):
+    """Import a public name on first use, and keep it in the package's namespace."""
+    if name in _SUBMODULES:
+        value = importlib.import_module(f".{name}", __name__)
+    elif name in _NAMES:
+        value = getattr(importlib.import_module(_NAMES[name], __name__), name)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -2,11 +2,14 @@ import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-import equinox as eqx  # noqa: E402
+from spherejax import runtime  # noqa: E402 (imports neither JAX nor equinox)
+
+# Before equinox is imported, as the command does: its run-time checks are host callbacks, which
+# JAX's persistent cache never keeps (and the subprocesses inherit the setting).
+runtime.skip_equinox_checks()
+
 import jax  # noqa: E402
 import pytest  # noqa: E402
-
-from spherejax import runtime  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 # Compiled functions are shared between the two workers, the notebooks' kernels, the
@@ -41,13 +44,14 @@ def _release_compiled_functions():
 def host_callbacks(monkeypatch):
     """The host callbacks traced from here on (JAX's persistent cache keeps no compiled function
     that holds one): a list that grows with each. In-memory caches are cleared first, so that
-    what the test runs is traced afresh; the probe is checked to see equinox's run-time checks."""
+    what the test runs is traced afresh; the probe is checked to see a host callback such as
+    equinox's run-time checks (which the suite turns off, as the command does) would make."""
     traced = []
     pure_callback = jax.pure_callback
     monkeypatch.setattr(
         jax, "pure_callback", lambda *a, **k: traced.append(a) or pure_callback(*a, **k)
     )
-    jax.jit(lambda x: eqx.error_if(x, x < 0, "negative"))(1.0)
+    jax.jit(lambda x: jax.pure_callback(abs, jax.ShapeDtypeStruct((), x.dtype), x))(1.0)
     assert traced, "the probe does not see equinox's checks"
     traced.clear()
     jax.clear_caches()

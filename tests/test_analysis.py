@@ -296,9 +296,12 @@ def test_analysis_refuses_dissipative_models_and_invalid_states():
     inside = jnp.array([0.05, 0.0, 0.0, 0.2])  # rho below surface 6's inner edge
     with pytest.raises(ValueError, match="inside the surface.s domain"):
         analysis.classify(six.model, inside)  # concrete: refused before anything compiles
+    # Traced, it cannot raise (equinox's run-time checks are off, as in the command's process):
+    # every result is nan, and classify's code is -1.
     traced = eqx.filter_jit(lambda y: analysis.turning_points(six.model, y))
-    with pytest.raises(eqx.EquinoxRuntimeError, match="inside the surface.s domain"):
-        traced(inside)  # traced: refused when the compiled function runs
+    assert np.isnan(np.asarray(traced(inside))).all()
+    code = eqx.filter_jit(lambda y: analysis.classify(six.model, y))(inside)
+    assert int(code) == orbits.INVALID_MOTION == -1
 
 
 def test_the_compiled_analysis_holds_no_host_callback():

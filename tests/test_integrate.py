@@ -189,25 +189,18 @@ def _primitives(jaxpr) -> set[str]:
 
 def test_a_solve_holds_no_host_callback_so_the_persistent_cache_keeps_it():
     # JAX writes no compiled function that holds a host callback to its persistent cache, and
-    # diffrax's checks of saveat.ts are callbacks: a solve traces without them (simulate checks
-    # ts itself), and diffrax's checks are back for everyone else afterwards.
-    import diffrax._integrate
-    import equinox.internal
-
+    # diffrax's checks of saveat.ts are equinox's run-time checks, which are callbacks: the
+    # suite, as the command, turns them off (EQX_ON_ERROR=off; simulate checks ts itself).
     case = sj.cases.special_case(6)
     jaxpr = jax.make_jaxpr(lambda y: sj.simulate(case.model, y, 5.0, num_points=11).ys)(case.y0)
     assert not [name for name in _primitives(jaxpr.jaxpr) if "callback" in name]
-    assert diffrax._integrate.eqxi is equinox.internal
     # Nor does a forward derivative through its stops' root find (optimistix's implicit
     # derivative, whose linear solve raises by default): a user's jax.jvp is cached too.
-    import lineax
-    import optimistix._ad
 
     def final(y):
         return sj.simulate(case.model, y, 5.0, num_points=2, adjoint=diffrax.ForwardMode()).y_end
 
     module = jax.jit(lambda y, t: jax.jvp(final, (y,), (t,))).lower(case.y0, case.y0).as_text()
     assert "callback" not in module
-    assert optimistix._ad.lx is lineax
     with pytest.raises(ValueError, match="non-decreasing"):
         sj.simulate(case.model, case.y0, 5.0, ts=jnp.array([0.0, 2.0, 1.0]))

@@ -11,6 +11,7 @@ from newton_reference import HARD_CASE, WELL, first_stop, liftoff_cases
 import spherejax as sj
 from spherejax import Status
 from spherejax._solve.kernel import _status_from_result
+from spherejax._solve.watch import BracketingBisection
 
 STATUS_OF_KIND = {
     "liftoff": Status.LIFTOFF,
@@ -85,6 +86,22 @@ def test_a_dip_below_zero_within_one_step_is_caught():
         traj = sj.simulate(model, jnp.asarray(y0), 12.0, num_points=2, rtol=rtol, atol=rtol / 100)
         assert traj.status == Status.LIFTOFF, (rtol, traj.message)
         assert abs(float(traj.t_end) - reference.t) < tolerance, rtol
+
+
+@pytest.mark.parametrize("flip", [False, True])
+def test_the_bracketing_bisection_stops_on_the_brackets_width_whatever_the_slope(flip):
+    # Closed forms: sqrt(2) for t^2 - 2, and 1.001 for a line of slope 1e30 (where |f| < atol,
+    # which optimistix's own Bisection also asks, is never met in float64).
+    sign = -1.0 if flip else 1.0
+    finder = BracketingBisection(rtol=1e-14, atol=1e-14, flip=flip)
+    for f, root in ((lambda t: t**2 - 2, np.sqrt(2)), (lambda t: 1e30 * (t - 1.001), 1.001)):
+        solution = optx.root_find(
+            lambda t, fn: sign * fn(t), finder, jnp.asarray(1.5), f,
+            options=dict(lower=1.0, upper=2.0), throw=False, max_steps=200,
+        )  # fmt: skip
+        assert solution.result == optx.RESULTS.successful
+        assert abs(float(solution.value) - root) < 4e-14
+        assert int(solution.stats["num_steps"]) < 60
 
 
 @pytest.mark.parametrize(

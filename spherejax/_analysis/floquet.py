@@ -18,7 +18,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from .._caching.cacheable import diffrax_input_checks_skipped
 from .._caching.trace_cache import persistent_jit
 from .._core.checks import check_parameter, concrete_values
 from .._core.status import Status
@@ -114,20 +113,19 @@ def _monodromy(model, y0, period, rtol, atol, max_steps, free):
     valid = period > 0
     span = jnp.where(valid, period, 1.0)
     controller = diffrax.PIDController(rtol=rtol, atol=atol, dtmin=1e-13 * span)
-    with diffrax_input_checks_skipped():
-        sol = diffrax.diffeqsolve(
-            diffrax.ODETerm(field),
-            diffrax.Dopri8(),
-            0.0,
-            span,
-            None,
-            start,
-            stepsize_controller=controller,
-            saveat=diffrax.SaveAt(t1=True),
-            max_steps=max_steps,
-            throw=False,
-            adjoint=diffrax.ForwardMode(),
-        )
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(field),
+        diffrax.Dopri8(),
+        0.0,
+        span,
+        None,
+        start,
+        stepsize_controller=controller,
+        saveat=diffrax.SaveAt(t1=True),
+        max_steps=max_steps,
+        throw=False,
+        adjoint=diffrax.ForwardMode(),
+    )
     variations = sol.ys[1][0]
     monodromy = scales[free][:, None] * variations[free] / scales[free][None, :]
     status = _status_from_result(sol.result, Status.SUCCESS)

@@ -41,8 +41,9 @@ def checked(model, y0: ArrayLike) -> Array:
     valid state.
 
     A concrete y0 is checked here, before any analysis compiles (a ValueError), so that the
-    compiled analysis holds no host callback and JAX's persistent cache keeps it; a traced y0
-    (under the caller's jit or vmap) carries the check into its computation instead.
+    compiled analysis holds no host callback and JAX's persistent cache keeps it. A traced y0
+    (under the caller's jit or vmap) cannot raise: an invalid one becomes a state of NaNs, so
+    that every result computed from it is NaN.
     """
     if model.drag is not None or model.rolling_resistance is not None:
         raise ValueError(
@@ -54,7 +55,7 @@ def checked(model, y0: ArrayLike) -> Array:
     message = "y0 must be finite, with rho > 0 inside the surface's domain."
     concrete = concrete_values(valid)
     if concrete is None:
-        return eqx.error_if(y0, ~valid, message)
+        return jnp.where(valid, y0, jnp.nan)
     if not concrete.all():
         raise ValueError(message)
     return y0

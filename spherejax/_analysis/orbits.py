@@ -64,6 +64,10 @@ class Motion(enum.IntEnum):
     LIFTS_OFF = 3
 
 
+INVALID_MOTION = -1
+"""`classify`'s code for an invalid state under jit or vmap (where it cannot raise)."""
+
+
 def effective_potential(model: RollingSphere, rho: ArrayLike, Lz: ArrayLike) -> Array:
     """V_eff(rho) = (1 + k) L_z^2 / (2 m rho^2) + m g f(rho), eq. (31) for any surface.
 
@@ -106,14 +110,17 @@ def turning_points(model: RollingSphere, y0: ArrayLike) -> tuple[Array, Array]:
 
     rho_min is nan where the sphere falls into the inner edge (a singular centre or the end of
     the surface's domain), rho_max is inf where it escapes (E above V_eff's barriers and its
-    limit at infinity). A starting point with rhodot0 = 0 is itself a turning point.
+    limit at infinity). A starting point with rhodot0 = 0 is itself a turning point. An invalid
+    y0 raises ValueError; under the caller's jit or vmap, where it cannot, both are nan.
     """
     return _turning_points(model, checked(model, y0))
 
 
 @persistent_jit
 def _turning_points(model: RollingSphere, y0: Array) -> tuple[Array, Array]:
-    return turning_radii(Orbit(model, y0))
+    rho_min, rho_max = turning_radii(Orbit(model, y0))
+    invalid = jnp.isnan(y0[0])  # `checked`'s mark of an invalid traced state
+    return jnp.where(invalid, jnp.nan, rho_min), jnp.where(invalid, jnp.nan, rho_max)
 
 
 @persistent_jit
@@ -125,7 +132,8 @@ def _motion(model: RollingSphere, y0: Array) -> Array:
     falls = jnp.isnan(rho_min) & (~jnp.isinf(rho_max) | ~path.outward)
     code = jnp.where(jnp.isinf(rho_max), Motion.ESCAPES, Motion.BOUND)
     code = jnp.where(falls, Motion.FALLS, code)
-    return jnp.where(lifts_off, Motion.LIFTS_OFF, code)
+    code = jnp.where(lifts_off, Motion.LIFTS_OFF, code)
+    return jnp.where(jnp.isnan(y0[0]), INVALID_MOTION, code)  # `checked`'s invalid traced state
 
 
 def classify(model: RollingSphere, y0: ArrayLike) -> Motion | Array:
@@ -133,7 +141,8 @@ def classify(model: RollingSphere, y0: ArrayLike) -> Motion | Array:
     reaches 0 on the way (`liftoff`), else FALLS or ESCAPES (whichever way an orbit with no
     turning point first moves) or BOUND.
 
-    **Returns:** a `Motion` member for one concrete state; an array of codes under jit or vmap.
+    **Returns:** a `Motion` member for one concrete state; an array of codes under jit or vmap,
+    where an invalid state (a ValueError when concrete) has the code -1 (`INVALID_MOTION`).
     """
     code = _motion(model, checked(model, y0))
     concrete = concrete_values(code)

@@ -21,7 +21,6 @@ import numpy as np
 import optimistix as optx
 from numpy.polynomial import Polynomial
 
-from .._caching.cacheable import implicit_derivatives_without_throw
 from .._core.checks import concrete_values
 from .._core.types import Array, ArrayLike, Complex, Float, Scalar
 from .._models.ball import RollingBall
@@ -157,16 +156,15 @@ def trap_edge(model: RollingBall, lower: ArrayLike, upper: ArrayLike) -> Scalar:
     # The margins at the ends orient the bisection and test the bracket: they need no tangent.
     fixed = jax.tree.map(lambda x: jax.lax.stop_gradient(x) if eqx.is_array(x) else x, model)
     at_lower, at_upper = trap_margin(fixed, lower), trap_margin(fixed, upper)
-    with implicit_derivatives_without_throw():  # a forward derivative of the edge is cached
-        solution = optx.root_find(
-            _oriented_margin,
-            optx.Bisection(rtol=1e-13, atol=1e-13, flip=False),  # no "detect": it would raise
-            0.5 * (lower + upper),
-            args=(model, jnp.where(at_lower <= at_upper, 1.0, -1.0)),
-            options=dict(lower=lower, upper=upper),
-            throw=False,
-            max_steps=200,
-        )
+    solution = optx.root_find(
+        _oriented_margin,
+        optx.Bisection(rtol=1e-13, atol=1e-13, flip=False),  # no "detect": it would raise
+        0.5 * (lower + upper),
+        args=(model, jnp.where(at_lower <= at_upper, 1.0, -1.0)),
+        options=dict(lower=lower, upper=upper),
+        throw=False,
+        max_steps=200,
+    )
     found = (solution.result == optx.RESULTS.successful) & (at_lower * at_upper <= 0)
     return jnp.where(found, solution.value, jnp.nan)
 

@@ -2,13 +2,46 @@
 
 The library itself never changes JAX's configuration; call `start()` once, first thing, in a
 program of your own to get what the `spherejax` command uses: float64, one XLA device per CPU
-core, and JAX's persistent compilation cache (so a second run skips most of its compiling).
+core, equinox's run-time checks off, and JAX's persistent compilation cache (so a second run
+skips most of its compiling).
 """
 
+import functools
 import os
 import pathlib
+import sys
+import warnings
 
 CACHE_ENV = "JAX_COMPILATION_CACHE_DIR"
+CHECKS_ENV = "EQX_ON_ERROR"
+
+
+@functools.cache
+def _warn_checks_stay_on(reason: str) -> None:
+    warnings.warn(
+        f"{reason}: equinox's run-time checks stay on, so solves and fit steps hold host "
+        "callbacks and JAX's persistent compilation cache does not keep them (each process "
+        "compiles them again); call spherejax.runtime.start() before anything imports equinox.",
+        stacklevel=4,
+    )
+
+
+def skip_equinox_checks() -> None:
+    """Turn equinox's run-time checks off (its documented `EQX_ON_ERROR=off`), unless that
+    variable is set already.
+
+    The checks (`equinox.error_if`, behind diffrax's input checks and lineax's and optimistix's
+    `throw`) are host callbacks, and JAX's persistent cache keeps no compiled function that
+    holds one. spherejax checks its own inputs before it traces and reports failures as
+    statuses, so it needs none of them. equinox reads the variable once, when it is first
+    imported: this warns (once) when it comes too late or the variable asks for the checks.
+    """
+    previous = os.environ.get(CHECKS_ENV)
+    os.environ.setdefault(CHECKS_ENV, "off")
+    if previous not in (None, "off"):
+        _warn_checks_stay_on(f"{CHECKS_ENV}={previous} is set")
+    elif previous is None and "equinox" in sys.modules:
+        _warn_checks_stay_on("equinox was imported before spherejax.runtime.start()")
 
 
 def use_every_core() -> None:
@@ -55,8 +88,10 @@ def use_compilation_cache(directory: str | os.PathLike | None = None) -> pathlib
 
 
 def start(*, every_core: bool = True, compilation_cache: bool = True) -> None:
-    """Set up a process for spherejax: float64, optionally one device per core (call this before
+    """Set up a process for spherejax: equinox's run-time checks off (`skip_equinox_checks`;
+    call this before anything imports equinox), float64, optionally one device per core (before
     JAX computes anything) and the persistent compilation cache."""
+    skip_equinox_checks()
     if every_core:
         use_every_core()
     import jax

@@ -25,7 +25,6 @@ import numpy as np
 
 from .._analysis import orbits as analysis
 from .._analysis.kepler import KeplerOrbit
-from .._caching.cacheable import cacheable
 from .._caching.trace_cache import persistent_jit
 from .._core.types import Array, ArrayLike
 from .._models.abstract import AbstractModel
@@ -320,7 +319,6 @@ class _PhysicalResiduals(eqx.Module):
         return r, r  # the Jacobian and, as aux, the residuals in one pass
 
 
-@cacheable
 @persistent_jit
 def _jacobian_and_residuals(residuals: _PhysicalResiduals, vector):
     return jax.jacfwd(residuals, has_aux=True)(vector)

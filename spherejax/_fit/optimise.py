@@ -19,7 +19,6 @@ import optax
 import optimistix as optx
 from tqdm.auto import tqdm
 
-from .._caching.cacheable import cacheable
 from .._caching.trace_cache import persistent_jit
 from .._models.abstract import AbstractModel
 from .._models.params import get_parameter, with_parameters
@@ -141,7 +140,6 @@ def _with_no_aux(u, residuals):
     return residuals(u), None
 
 
-@cacheable
 @persistent_jit
 def _lm_run(solver, residuals, u0, steps: int):
     """Up to `steps` steps of `solver` from u0, in one compiled loop, so that its trace is kept
@@ -222,7 +220,6 @@ def adam(
     else:
         value_and_grad = lambda u: (loss_fn(u), jax.jacfwd(loss_fn)(u))  # noqa: E731
 
-    @cacheable
     @eqx.filter_jit
     def step(u, opt_state):
         loss, grad = value_and_grad(u)

@@ -13,7 +13,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._caching.cacheable import cacheable, diffrax_input_checks_skipped
 from .._caching.trace_cache import persistent_jit
 from .._core.checks import concrete_values
 from .._core.status import Status
@@ -205,14 +204,15 @@ class SolveSetup:
             resume = dict(solver_state=solver_state, controller_state=controller_state,
                           made_jump=False, dt0=controller_state[1])  # fmt: skip
         event_rtol = EVENT_TIME_RTOL * float(jnp.finfo(u_start.dtype).eps)
-        with diffrax_input_checks_skipped():  # simulate checks ts and t1 > t0 itself
-            return diffrax.diffeqsolve(
-                self.terms, self.solver, t_start, self.t1, dt0=resume.pop("dt0", FIRST_STEP),
-                y0=u_start, args=self.watch, saveat=saveat,
-                stepsize_controller=self.controller, max_steps=max_steps, throw=False,
-                event=self.watch.event(event_rtol, self.t1 - self.t0),
-                adjoint=self.options.adjoint, **resume,
-            )  # fmt: skip
+        # simulate checks ts and t1 > t0 itself, before it traces (diffrax's own checks are
+        # equinox's run-time checks, off where spherejax.runtime.start() set up the process).
+        return diffrax.diffeqsolve(
+            self.terms, self.solver, t_start, self.t1, dt0=resume.pop("dt0", FIRST_STEP),
+            y0=u_start, args=self.watch, saveat=saveat,
+            stepsize_controller=self.controller, max_steps=max_steps, throw=False,
+            event=self.watch.event(event_rtol, self.t1 - self.t0),
+            adjoint=self.options.adjoint, **resume,
+        )  # fmt: skip
 
     def finish(self, ts, result, t_end, u_end, samples_u, steps):
         """The element's (samples, status, t_end, num_steps, y_end, stop_index) from where its
@@ -284,15 +284,14 @@ def initial_statuses(model, params, y0s):
     return jax.vmap(lambda p, y: initial_status(with_parameters(model, p), y))(params, y0s)
 
 
-@cacheable
 @persistent_jit
 def solve_batch(model, params, y0s, initial, initial_index, ts, t0, t1, options, events):
     """Solve each element that may start; the others keep their initial status, stopped at t0.
 
-    A forward derivative (`jax.jvp`, `ForwardMode`) through an event's time is traced without
-    a raising linear solve (`cacheable`): it holds no host callback, so JAX's persistent cache
-    keeps it, and a grazing stop gives that element a non-finite tangent instead of failing
-    the whole batch.
+    With equinox's run-time checks off (`spherejax.runtime.start()`), a forward derivative
+    (`jax.jvp`, `ForwardMode`) through an event's time holds no raising linear solve: no host
+    callback, so JAX's persistent cache keeps it, and a grazing stop gives that element a
+    non-finite tangent instead of failing the whole batch.
 
     Element i uses `model` with the parameters `params[path][i]` (none for `simulate`).
     Elements that cannot start are replaced by one that can for the solve, so that they cost no

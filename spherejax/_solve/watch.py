@@ -23,6 +23,7 @@ Three pieces, used together by `simulate` and `sweep`:
 """
 
 from collections.abc import Callable
+from typing import ClassVar
 
 import diffrax
 import equinox as eqx
@@ -199,14 +200,48 @@ class GuardedSolver(diffrax.AbstractWrappedSolver):
         return jnp.any(crossed[:-1] & (sequence[1:] > 0))
 
 
-class BracketingBisection(optx.Bisection):
-    """Bisection that stops when the bracket is narrower than atol + rtol |t|, whatever |f|.
+class Bracket(eqx.Module):
+    """`BracketingBisection`'s state: the bracket's ends."""
+
+    lower: Scalar
+    upper: Scalar
+
+
+class BracketingBisection(optx.AbstractRootFinder):
+    """Bisection on [lower, upper] (optimistix's `options`) that stops when the bracket is
+    narrower than atol + rtol |t|, whatever |f|.
 
     optimistix's Bisection also asks |f| < atol, which a condition with a steep slope in t may
     never meet in float64 at a large t; the event time's accuracy is the bracket's width.
+
+    **Arguments:** `rtol`, `atol`; `flip`: False where f(lower) < 0 < f(upper), True where
+    f(lower) > 0 > f(upper).
     """
 
-    def terminate(self, fn: Callable, y, args, options, state, tags):
+    rtol: float
+    atol: float
+    flip: bool
+    norm: ClassVar[Callable] = jnp.abs
+
+    def init(self, fn, y, args, options, f_struct, aux_struct, tags) -> Bracket:
+        del fn, y, args, aux_struct, tags
+        ends = (jnp.asarray(options[end], f_struct.dtype) for end in ("lower", "upper"))
+        return Bracket(*ends)
+
+    def step(self, fn, y, args, options, state: Bracket, tags):
+        """Keep the half of the bracket where f changes sign; the next t is its midpoint."""
+        del options, tags
+        value, aux = fn(y, args)
+        below = (value < 0) ^ self.flip  # y is on the lower end's side of the root
+        lower = jnp.where(below, y, state.lower)
+        upper = jnp.where(below, state.upper, y)
+        return lower + 0.5 * (upper - lower), Bracket(lower, upper), aux
+
+    def terminate(self, fn, y, args, options, state: Bracket, tags):
         del fn, args, options, tags
         width = jnp.abs(state.upper - state.lower)
         return width < self.atol + self.rtol * jnp.abs(y), optx.RESULTS.successful
+
+    def postprocess(self, fn, y, aux, args, options, state, tags, result):
+        del fn, args, options, state, tags, result
+        return y, aux, {}
