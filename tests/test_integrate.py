@@ -3,6 +3,7 @@
 import subprocess
 import sys
 
+import diffrax
 import jax
 import jax.extend.core
 import jax.numpy as jnp
