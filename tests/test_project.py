@@ -65,6 +65,7 @@ def test_notebooks_read_as_research_notes(path):
 
 def test_the_command_uses_the_persistent_compilation_cache(tmp_path):
     env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=str(tmp_path / "cache"))
+    env.pop("EQX_ON_ERROR", None)  # the command turns equinox's checks off itself
     argv = [sys.executable, "-m", "spherejax.cli", "simulate", "--case", "1", "--t1", "1"]
     out = subprocess.run(argv + ["--num-points", "11"], env=env, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
