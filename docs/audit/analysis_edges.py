@@ -14,7 +14,6 @@ import jax.numpy as jnp
 import numpy as np
 
 import spherejax as sj
-from spherejax import analysis
 
 TIGHT = {"rtol": 1e-13, "atol": 1e-15}
 
@@ -24,7 +23,7 @@ def separatrices():
     rows = {}
     for rolling in ("rubber", "marble"):
         model = sj.RollingSphere(six.surface, k=six.k, g=six.g, rolling=rolling)
-        fall, escape, error = (float(x) for x in analysis.separatrices(model, 0.5, 0.0))
+        fall, escape, error = (float(x) for x in sj.analysis.separatrices(model, 0.5, 0.0))
         rows[rolling] = {"phidot_fall": fall, "phidot_escape": escape, "escape_uncertainty": error}
     depth = -float(six.surface.height(0.5))  # V(inf) = 0: (1 + k) rho0^2 w / 2 = g depth
     rows["rubber"]["closed_form_escape"] = float(np.sqrt(2 * depth / (1.5 * 0.25)))
@@ -39,19 +38,19 @@ def near_circular():
     )
     rows = {}
     for name, (model, rho) in surfaces.items():
-        phidot = float(analysis.circular_phidot(model, rho))
-        limit = float(analysis.small_oscillation_apsidal_angle(model, rho))
+        phidot = float(sj.analysis.circular_phidot(model, rho))
+        limit = float(sj.analysis.small_oscillation_apsidal_angle(model, rho))
         table = {"small_oscillation_limit": limit}
         for amplitude in (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-8, 0.0):
             y0 = jnp.array([rho, amplitude * rho * phidot, 0.0, phidot])
-            angle = float(analysis.apsidal_angle(model, y0))
+            angle = float(sj.analysis.apsidal_angle(model, y0))
             table[f"{amplitude:g}"] = {
                 "apsidal_angle": angle,
                 "relative_to_limit": angle / limit - 1,
             }
         y0 = jnp.array([rho, 1e-2 * rho * phidot, 0.0, phidot])
         table["integration_at_1e-2"] = float(
-            analysis.measure_orbit(model, y0, **TIGHT)["apsidal_angle"]
+            sj.analysis.measure_orbit(model, y0, **TIGHT)["apsidal_angle"]
         )
         rows[name] = table
     return rows
@@ -72,10 +71,10 @@ def liftoffs():
     }
     rows = {}
     for name, (model, y0) in cases.items():
-        rho, t = (float(x) for x in analysis.liftoff(model, y0))
+        rho, t = (float(x) for x in sj.analysis.liftoff(model, y0))
         traj = sj.simulate(model, y0, 2 * t, num_points=2, **TIGHT)
         rows[name] = {
-            "motion": analysis.classify(model, y0).name,
+            "motion": sj.analysis.classify(model, y0).name,
             "predicted_rho": rho,
             "predicted_t": t,
             "simulate_status": sj.Status(int(traj.status)).name,

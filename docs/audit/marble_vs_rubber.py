@@ -12,17 +12,16 @@ import json
 import numpy as np
 
 import spherejax as sj
-from spherejax import analysis
 
 
 def orbit(model, y0):
-    rho_min, rho_max = (float(v) for v in analysis.turning_points(model, y0))
+    rho_min, rho_max = (float(v) for v in sj.analysis.turning_points(model, y0))
     return {
-        "motion": analysis.classify(model, y0).name,
+        "motion": sj.analysis.classify(model, y0).name,
         "rho_min": rho_min,
         "rho_max": rho_max,
-        "radial_period": float(analysis.radial_period(model, y0)),
-        "apsidal_angle": float(analysis.apsidal_angle(model, y0)),
+        "radial_period": float(sj.analysis.radial_period(model, y0)),
+        "apsidal_angle": float(sj.analysis.apsidal_angle(model, y0)),
     }
 
 

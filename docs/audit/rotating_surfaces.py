@@ -14,7 +14,6 @@ import json
 import numpy as np
 
 import spherejax as sj
-from spherejax import analysis
 
 TIGHT = {"rtol": 1e-12, "atol": 1e-13}
 
@@ -51,17 +50,17 @@ def windows():
     for k in (0.0, 0.4, 2 / 3):
         for ratio in (1.5, 2.0):
             model = saddle(k, ratio)
-            closed = analysis.trap_windows(model)
+            closed = sj.analysis.trap_windows(model)
             edges = closed.ravel()[np.isfinite(closed.ravel())]
-            floquet = [float(analysis.trap_edge(model, 0.97 * e, 1.03 * e)) for e in edges]
+            floquet = [float(sj.analysis.trap_edge(model, 0.97 * e, 1.03 * e)) for e in edges]
             rows[f"k={k:.4g}, |b|/a={ratio}"] = {
                 "windows": [[float(lo), float(hi)] for lo, hi in closed],
                 "floquet_edges_minus_closed_form": [
                     f - e for f, e in zip(floquet, edges, strict=True)
                 ],
             }
-    lower, upper = analysis.trap_windows(saddle(0.4, 2.0))[0]
-    rate, robustness = analysis.most_robust_rate(saddle(0.4, 2.0), lower, upper)
+    lower, upper = sj.analysis.trap_windows(saddle(0.4, 2.0))[0]
+    rate, robustness = sj.analysis.most_robust_rate(saddle(0.4, 2.0), lower, upper)
     rows["most_robust_rate k=0.4, |b|/a=2"] = [float(rate), float(robustness)]
     return rows
 
