@@ -117,7 +117,6 @@ def _case_or_config(args):
 
 
 def _simulate(args) -> int:
-    from .._plot import figures as plot
     from .._solve.simulate import simulate_to_end
     from .reproduce import trajectory_summary
 
@@ -144,10 +143,13 @@ def _simulate(args) -> int:
             print(json.dumps(report))
         return 1
     summary = {"run": name, **trajectory_summary(traj), "wall_time_s": seconds}
-    if "--plot" in paths:
-        write_figure(plot.orbit_xy(traj, name), paths["--plot"])
-    if "--animate" in paths:
-        plot.animate(traj, paths["--animate"])
+    if "--plot" in paths or "--animate" in paths:
+        from .._plot import figures as plot  # matplotlib: imported only to draw
+
+        if "--plot" in paths:
+            write_figure(plot.orbit_xy(traj, name), paths["--plot"])
+        if "--animate" in paths:
+            plot.animate(traj, paths["--animate"])
     if "--out" in paths:
         write_samples(traj, paths["--out"])
     print(json.dumps(summary) if args.json else f"{name}: {summary['status']}")

@@ -11,7 +11,6 @@ import time
 import numpy as np
 
 from .._models import cases
-from .._plot import figures as plot
 from .._solve.simulate import simulate_to_end
 from .._solve.trajectory import Trajectory
 
@@ -74,6 +73,8 @@ def reproduce(out: str, t_scale: float = 1.0, num_points: int = SAMPLES, echo=pr
 
     **Returns:** one dict per run (the summary row plus figure names and timings).
     """
+    from .._plot import figures as plot  # matplotlib: imported only to draw
+
     folder = pathlib.Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     rows = []
