@@ -210,6 +210,15 @@ def test_the_checker_allows_public_names_dunders_own_modules_and_documented_hook
     assert violations(ALLOWED) == []
 
 
+def test_the_suite_runs_with_equinoxs_checks_off():
+    # conftest turns them off before anything imports equinox, as the command does.
+    import equinox as eqx
+    import jax
+
+    text = str(jax.make_jaxpr(lambda x: eqx.error_if(x, x < 0, "negative"))(1.0))
+    assert "callback" not in text, text
+
+
 def test_import_spherejax_loads_neither_jax_nor_equinox_and_start_turns_their_checks_off():
     env = {k: v for k, v in os.environ.items() if k != "EQX_ON_ERROR"}
     program = (
@@ -220,7 +229,8 @@ def test_import_spherejax_loads_neither_jax_nor_equinox_and_start_turns_their_ch
         "assert os.environ['EQX_ON_ERROR'] == 'off'; "
         "text = str(jax.make_jaxpr(lambda x: eqx.error_if(x, x < 0, 'negative'))(1.0)); "
         "assert 'callback' not in text, text; "
-        "assert sorted(sj.__all__) == sorted(set(sj.__all__)) and set(sj.__all__) <= set(dir(sj))"
+        "assert sorted(sj.__all__) == sorted(set(sj.__all__)) and set(sj.__all__) <= set(dir(sj)); "
+        "assert all(getattr(sj, name) is not None for name in sj.__all__)"
     )
     subprocess.run([sys.executable, "-c", program], env=env, check=True, timeout=300)
 
