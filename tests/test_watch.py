@@ -10,6 +10,7 @@ from newton_reference import HARD_CASE, WELL, first_stop, liftoff_cases
 
 import spherejax as sj
 from spherejax import Status
+from spherejax._models.stops import all_stops
 from spherejax._solve.kernel import _status_from_result
 from spherejax._solve.watch import BracketingBisection
 
@@ -161,7 +162,7 @@ def nonfinite_cause(model, t_end, y_end) -> str:
     """
     scales = np.asarray(model.natural_scales(y_end))
     acceleration = float(model.g) + scales[0] * scales[3] ** 2
-    conditions = [float(s.condition(t_end, y_end, model)) for s in sj._events.all_stops(model, ())]
+    conditions = [float(s.condition(t_end, y_end, model)) for s in all_stops(model, ())]
     if conditions[0] <= 1e-9 * float(model.m) * acceleration or min(conditions[1:]) <= 0:
         return "missed stop"
     field = model.vector_field(t_end, y_end)
