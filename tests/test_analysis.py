@@ -309,7 +309,7 @@ def test_the_compiled_analysis_holds_no_host_callback():
     y0 = jnp.asarray(six.y0)
     compiled = (
         (orbits._turning_points, (six.model, y0)),
-        (orbits._motion, (six.model, y0)),
+        (orbits.motion_code, (six.model, y0)),
         (orbits._checked_quadratures, (six.model, y0)),
         (orbits._separatrices, (six.model, y0[0], y0[1])),
     )

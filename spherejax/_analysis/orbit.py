@@ -66,7 +66,7 @@ class Orbit:
     def __init__(self, model, y0: State):
         self.model, self.y0 = model, y0
         self.energy = model.energy(y0) / model.m
-        self.marble = model.rolling == "marble"
+        self.marble = model.has_spin
         self.reduction = Reduction.build(model, y0[0]) if self.marble else None
 
     def momentum_and_spin(self, rho: Scalar) -> tuple[Scalar, Scalar]:

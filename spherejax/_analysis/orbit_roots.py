@@ -105,7 +105,7 @@ class Thresholds:
     def __init__(self, model, rho0: Scalar, rhodot0: Scalar, reduction: Reduction | None = None):
         self.model, self.rho0 = model, rho0
         self.base = model.energy(start_state(model, rho0, rhodot0)) / model.m
-        if reduction is None and model.rolling == "marble":
+        if reduction is None and model.has_spin:
             reduction = Reduction.build(model, rho0)
         self.reduction = reduction  # the marble's, from rho0 (an orbit's own, where given)
 

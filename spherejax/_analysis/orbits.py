@@ -69,7 +69,7 @@ def effective_potential(model: RollingSphere, rho: ArrayLike, Lz: ArrayLike) -> 
 
     The rubber ball's: a marble's L_z changes with rho (Routh's reduction), so its V_eff is a
     property of the orbit (`turning_points` and the quadratures use it)."""
-    if model.rolling == "marble":
+    if model.has_spin:
         raise ValueError(
             "effective_potential(model, rho, Lz) is the rubber ball's; a marble's L_z is not "
             "conserved, so use turning_points, radial_period or apsidal_angle with its y0."
@@ -89,7 +89,7 @@ def effective_potential_criterion(model: RollingSphere, rho: ArrayLike) -> Array
 def reduced_momentum_and_spin(model: RollingSphere, y0: ArrayLike, rho: ArrayLike) -> Array:
     """(rho^2 phidot, spin) where the marble's frictionless orbit through y0 passes rho (Routh's
     reduction; any rho beyond the inner edge, reached or not)."""
-    if model.rolling != "marble":
+    if not model.has_spin:
         raise ValueError("reduced_momentum_and_spin is for a RollingSphere with rolling='marble'.")
     return _reduced_momentum_and_spin(model, checked(model, y0), rho)
 
@@ -117,7 +117,9 @@ def _turning_points(model: RollingSphere, y0: Array) -> tuple[Array, Array]:
 
 
 @persistent_jit
-def _motion(model: RollingSphere, y0: Array) -> Array:
+def motion_code(model: RollingSphere, y0: Array) -> Array:
+    """The `Motion` code of the frictionless orbit through an already checked y0 (`classify`
+    without its check, for use under vmap)."""
     orbit = Orbit(model, y0)
     rho_min, rho_max = turning_radii(orbit)
     path = RadialPath(orbit, rho_min, rho_max)
@@ -135,7 +137,7 @@ def classify(model: RollingSphere, y0: ArrayLike) -> Motion | Array:
 
     **Returns:** a `Motion` member for one concrete state; an array of codes under jit or vmap.
     """
-    code = _motion(model, checked(model, y0))
+    code = motion_code(model, checked(model, y0))
     concrete = concrete_values(code)
     return Motion(int(concrete)) if concrete is not None and concrete.ndim == 0 else code
 
@@ -205,7 +207,7 @@ def measure_orbit(
     period = radial_period(model, y0)
     if not bool(jnp.isfinite(period)):
         return dict.fromkeys(keys, jnp.asarray(jnp.nan))
-    if model.rolling == "marble":
+    if model.has_spin:
         momentum, spin = reduced_momentum_and_spin(model, y0, rho_max)
         start = start_state(model, rho_max, 0.0, momentum / rho_max**2).at[4].set(spin)
     else:

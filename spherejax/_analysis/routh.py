@@ -129,7 +129,7 @@ class Reduction(eqx.Module):
 def circular_spin_correction(model, rho: Array) -> Array:
     """kappa f' (f' - rho psi'), the marble's addition to 3 + rho f''/f' in V_eff'' of a
     circular orbit without spin (0 for the rubber ball; docs/models.md)."""
-    if model.rolling != "marble":
+    if not model.has_spin:
         return jnp.zeros_like(rho)
     slope = jnp.vectorize(model.surface.slope)(rho)
     curvature = jnp.vectorize(model.surface.curvature)(rho)

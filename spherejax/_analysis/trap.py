@@ -32,9 +32,9 @@ from .floquet import Floquet, floquet_multipliers
 
 def _trap_parameters(model: RollingBall):
     """(a, b, k, g) of a point ball on a turning paraboloid, checked."""
-    surface = getattr(model, "surface", None)
+    surface = model.surface
     if not (
-        isinstance(model, RollingBall)
+        model.state_names[:4] == ("x", "xdot", "y", "ydot")
         and isinstance(surface, Rotating)
         and isinstance(surface.surface, Paraboloid)
     ):
@@ -128,7 +128,7 @@ def stability_margins(floquet: Floquet) -> Float[Array, "3"]:
 
 def _centre_floquet(model: RollingBall, omega: Scalar) -> Floquet:
     _trap_parameters(model)
-    if model.rolling != "rubber":
+    if model.has_spin:
         raise ValueError(
             "The trap's Floquet margins take the rubber ball (the marble's spin is a 5th state)."
         )

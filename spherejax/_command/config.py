@@ -264,7 +264,7 @@ def model_and_state(config: dict):
     initial = config.get("initial", {})
     y0 = [initial.get(name, 0.0) for name in model.state_names]
     if not bool(model.valid_state(jnp.asarray(y0, dtype=float))):
-        pairs = zip(model.state_names[0:4:2], y0[0:4:2], strict=True)
+        pairs = zip(model.state_names, y0, strict=True)
         where = ", ".join(f"{name} = {value}" for name, value in pairs)
         raise ConfigError(f"{config['_path']}: initial {where} is outside the surface's domain")
     return model, y0

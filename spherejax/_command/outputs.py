@@ -47,7 +47,19 @@ def write_samples(traj, path: pathlib.Path) -> None:
     - `.csv`: a plain header of names (pandas reads it as is) and one row per sample.
     - `.npz`: one array per name, plus `status`, `t_end` and `num_steps`.
     - `.nc`: netCDF through `Trajectory.to_xarray`, with units and the model's parameters.
+
+    Each file is written beside `path` under a temporary name and renamed into place when it is
+    complete, so a failure leaves no partial file.
     """
+    partial = path.with_name(f".{path.name}.partial{path.suffix}")
+    try:
+        _write(traj, partial)
+        partial.replace(path)
+    finally:
+        partial.unlink(missing_ok=True)
+
+
+def _write(traj, path: pathlib.Path) -> None:
     import numpy as np
 
     if path.suffix == ".nc":

@@ -4,11 +4,12 @@ from jaxtyping import Array, ArrayLike, Bool, Complex, Float, Int
 
 Scalar = Float[Array, ""]
 ScalarLike = Float[ArrayLike, ""]
-State = Float[Array, "4"]
-"""A state (rho, rhodot, phi, phidot) in the paper's order."""
+State = Float[Array, " d"]
+"""A model's state, in its `state_names`' order (d = len(model.state_names)): e.g. (rho, rhodot,
+phi, phidot) of the paper's model, (x, xdot, y, ydot[, spin]) of a RollingBall."""
 STATE_NAMES = ("rho", "rhodot", "phi", "phidot")
-"""The names of a state's components, in the paper's order."""
-States = Float[Array, "*batch 4"]
+"""The names of the paper's model's state components, in its order."""
+States = Float[Array, "*batch d"]
 Coords = Float[Array, "2"]
 """Generalised coordinates q = (rho, phi) or their rates."""
 

@@ -125,14 +125,10 @@ def _solve(options: SolveOptions | None, adjoint) -> dict:
 
 
 def _polar_samples(traj):
-    """(rho, rhodot, phi, phidot) of the samples: the state of the paper's model, or, for a
-    model in (x, xdot, y, ydot), of its contact point (the centre's for radius 0)."""
-    if isinstance(traj.model, RollingSphere):
-        return traj.ys[..., 0], traj.ys[..., 1], traj.ys[..., 2], traj.ys[..., 3]
-    x, xdot, y, ydot = (traj.ys[..., i] for i in range(4))
-    rho = jnp.hypot(x, y)
-    safe = jnp.where(rho > 0, rho, 1.0)
-    return rho, (x * xdot + y * ydot) / safe, jnp.arctan2(y, x), (x * ydot - y * xdot) / safe**2
+    """(rho, rhodot, phi, phidot) of the samples' contact point, for any model
+    (`AbstractModel.polar_state`; the centre's for point contact)."""
+    polar = traj.polar
+    return polar[..., 0], polar[..., 1], polar[..., 2], polar[..., 3]
 
 
 class _OrbitResiduals(eqx.Module):

@@ -12,6 +12,7 @@ import abc
 import equinox as eqx
 import jax.numpy as jnp
 
+from .._core.status import Status
 from .._core.types import Array, Bool, Float, Scalar
 from .drag import AbstractDrag
 
@@ -19,11 +20,18 @@ from .drag import AbstractDrag
 class AbstractModel(eqx.Module):
     """A rolling body's equations of motion and observables, on a flat state vector.
 
+    Everything the kernel, sweeps, outcomes, fits, plots, exports and the command use of a model
+    is declared here (docs/architecture.md, "The model contract"): they never check a concrete
+    model's type, never read a state component by position and never probe for an attribute.
+
     **Properties:** `state_names` (the state's components, in order; the marble adds its spin),
-    `observables` (name -> (units, description) of every quantity a `Trajectory` samples).
-    **Fields every model has:** `k`, `g`, `m`, `drag`, `mu_static`, `rolling_resistance`.
+    `observables` (name -> (units, description) of every quantity a `Trajectory` samples),
+    `has_spin`, `polar`, `axisymmetric` and `outcome_words`.
+    **Fields every model has:** `surface`, `k`, `g`, `m`, `drag`, `mu_static`,
+    `rolling_resistance`.
     """
 
+    surface: eqx.AbstractVar[eqx.Module]
     k: eqx.AbstractVar[Array]
     g: eqx.AbstractVar[Array]
     m: eqx.AbstractVar[Array]
@@ -40,6 +48,32 @@ class AbstractModel(eqx.Module):
     @abc.abstractmethod
     def observables(self) -> dict[str, tuple[str, str]]:
         """name -> (units, description) of every quantity a `Trajectory` samples."""
+
+    @property
+    @abc.abstractmethod
+    def has_spin(self) -> bool:
+        """Whether the state carries the spin about the normal (the marble's "spin")."""
+
+    @property
+    @abc.abstractmethod
+    def polar(self) -> bool:
+        """Whether the state is the polar (rho, rhodot, phi, phidot[, spin]) of an axisymmetric
+        model, so that the orbit analysis (effective potential, turning points) applies."""
+
+    @property
+    @abc.abstractmethod
+    def axisymmetric(self) -> bool:
+        """Whether the model is unchanged by a rotation about the vertical axis."""
+
+    @property
+    @abc.abstractmethod
+    def outcome_words(self) -> dict[Status, str]:
+        """What each stop means physically, in words ("lifts off", "falls in", ...); SUCCESS
+        has none (a row that reached t1 is bound, escaping or only "reaches t1")."""
+
+    @abc.abstractmethod
+    def observable(self, name: str, y: Array) -> Scalar:
+        """The observable `name` (a key of `observables`) of one state."""
 
     @abc.abstractmethod
     def vector_field(self, t: Scalar, y: Array, args=None) -> Array:
@@ -71,8 +105,24 @@ class AbstractModel(eqx.Module):
         map's spline coefficients); called at the start of every solve, under its trace."""
 
     @abc.abstractmethod
+    def length_scale(self, scales: Array) -> Scalar:
+        """The length among the state's `natural_scales` (that of the contact's position)."""
+
+    @abc.abstractmethod
+    def fit_margin(self, y: Array) -> Scalar:
+        """Positive while the body touches the surface at one point only (1 for point contact)."""
+
+    @abc.abstractmethod
     def position(self, y: Array) -> Float[Array, "3"]:
         """The centre (x, y, z) of the body."""
+
+    @abc.abstractmethod
+    def contact_point(self, y: Array) -> Float[Array, "3"]:
+        """The contact point (x, y, z) on the surface (the centre for point contact)."""
+
+    @abc.abstractmethod
+    def polar_state(self, y: Array) -> Float[Array, "4"]:
+        """(rho, rhodot, phi, phidot) of the contact point about the vertical axis."""
 
     @abc.abstractmethod
     def unit_normal(self, y: Array) -> Float[Array, "3"]:

@@ -20,15 +20,20 @@ import jax
 import jax.numpy as jnp
 
 from .._core.checks import check_parameter, safe_sqrt
+from .._core.status import OUTCOME_WORDS, Status
 from .._core.types import Array, ArrayLike, Bool, Float, Scalar
-from .._surfaces.height_field import AbstractHeightField
+from .._surfaces.height_field import AbstractHeightField, Revolution
 from .._surfaces.rotating import Rotating, SurfaceMotion
 from . import rolling as _rolling
-from .abstract import AbstractModel, relative_energy_change
+from .abstract import relative_energy_change
 from .drag import AbstractDrag
+from .rolling_model import AbstractRollingModel, initialise
 from .stops import BALL_VALIDITY_STOPS, contact_stops
 
 BALL_OBSERVABLES = {
+    "contact_x": ("m", "x of the contact point (the state's x)"),
+    "contact_y": ("m", "y of the contact point (the state's y)"),
+    "contact_z": ("m", "height of the contact point on the surface"),
     "xdot": ("m/s", "rate of the contact point's x"),
     "ydot": ("m/s", "rate of the contact point's y"),
     "x": ("m", "x of the ball's centre"),
@@ -54,7 +59,7 @@ JACOBI_OBSERVABLE = {
 """The observable a ball on a `Rotating` surface adds."""
 
 
-class RollingBall(AbstractModel):
+class RollingBall(AbstractRollingModel):
     """A ball of mass m, radius r and inertia k m r^2 rolling without slipping on z = f(x, y).
 
     **Arguments:**
@@ -93,11 +98,9 @@ class RollingBall(AbstractModel):
         rolling_resistance: ArrayLike | None = None,
         resistance_speed: ArrayLike = 1e-3,
     ):
-        self.surface, self.drag, self.rolling = surface, drag, rolling
+        values = dict(k=k, g=g, m=m, mu_static=mu_static, rolling_resistance=rolling_resistance)
+        initialise(self, surface, drag, rolling, values | dict(resistance_speed=resistance_speed))
         self.radius = jnp.asarray(radius, dtype=float)
-        values = (k, g, m, mu_static, rolling_resistance, resistance_speed)
-        for name, value in zip(_rolling.PARAMETERS, values, strict=True):
-            setattr(self, name, _rolling.as_parameter(value))
 
     def __check_init__(self):
         if not isinstance(self.surface, AbstractHeightField | Rotating):
@@ -129,6 +132,45 @@ class RollingBall(AbstractModel):
     def observables(self) -> dict[str, tuple[str, str]]:
         base = _rolling.observables(BALL_OBSERVABLES, self.rolling)
         return {**base, **JACOBI_OBSERVABLE} if self.moving else base
+
+    @property
+    def polar(self) -> bool:
+        """False: the state is Cartesian (`polar_state` gives the contact's polar view)."""
+        return False
+
+    @property
+    def axisymmetric(self) -> bool:
+        """Whether the surface is a `Revolution` (turning or not)."""
+        surface = self.surface.surface if self.moving else self.surface
+        return isinstance(surface, Revolution)
+
+    @property
+    def outcome_words(self) -> dict[Status, str]:
+        """SINGULAR is the edge of the height field's domain or a near-vertical wall (a ball
+        that leaves a map outwards does not fall in)."""
+        return OUTCOME_WORDS | {Status.SINGULAR: "leaves the domain or meets a wall"}
+
+    def contact_point(self, y: Array) -> Float[Array, "3"]:
+        """(x, y, f(x, y)) of the contact point, in the lab frame."""
+        q = self.coordinates(y)[0]
+        return jnp.stack([q[0], q[1], self.field(q).height(q[0], q[1])])
+
+    def contact_x(self, y: Array) -> Scalar:
+        return y[0]
+
+    def contact_y(self, y: Array) -> Scalar:
+        return y[2]
+
+    def contact_z(self, y: Array) -> Scalar:
+        return self.contact_point(y)[2]
+
+    def polar_state(self, y: Array) -> Float[Array, "4"]:
+        """(rho, rhodot, phi, phidot) of the contact point (rhodot, phidot 0 on the axis)."""
+        x, xdot, y_, ydot = y[0], y[1], y[2], y[3]
+        rho = jnp.hypot(x, y_)
+        safe = jnp.where(rho > 0, rho, 1.0)
+        rhodot = (x * xdot + y_ * ydot) / safe
+        return jnp.stack([rho, rhodot, jnp.arctan2(y_, x), (x * ydot - y_ * xdot) / safe**2])
 
     # -- the embedding: contact point, normal, centre ---------------------------------------------
 
@@ -184,18 +226,6 @@ class RollingBall(AbstractModel):
 
     # -- observables -----------------------------------------------------------------------------
 
-    def position(self, y: Array) -> Float[Array, "3"]:
-        return self.centre(self.coordinates(y)[0])
-
-    def unit_normal(self, y: Array) -> Float[Array, "3"]:
-        return self.normal(self.coordinates(y)[0])
-
-    def speed(self, y: Array) -> Scalar:
-        return safe_sqrt(self.speed_squared(*self.coordinates(y)))
-
-    def kinetic_energy(self, y: Array) -> Scalar:
-        return _rolling.kinetic_energy(self, y)
-
     def potential_energy(self, y: Array) -> Scalar:
         return self.m * self.g * self.position(y)[2]
 
@@ -209,12 +239,6 @@ class RollingBall(AbstractModel):
     def jacobi_integral(self, y: Array) -> Scalar:
         """The energy in the frame turning with the surface (docs/models.md)."""
         return _rolling.jacobi_integral(self, y)
-
-    def normal_force(self, y: Array) -> Scalar:
-        return _rolling.normal_force(self, *self.coordinates(y))
-
-    def friction_force(self, y: Array) -> Scalar:
-        return _rolling.friction_force(self, y)
 
     # -- validity and scales ---------------------------------------------------------------------
 
@@ -286,9 +310,6 @@ class RollingBall(AbstractModel):
             "z_min": jnp.nanmin(heights),
             "energy_drift": relative_energy_change(self, y0, states),
         }
-
-    def summary_units(self) -> dict[str, str]:
-        return dict(_rolling.SUMMARY_UNITS)
 
 
 # Traced once per model structure and reused at every call site of a solve.

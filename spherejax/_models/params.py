@@ -42,32 +42,62 @@ def _walk(model: eqx.Module, path: str):
     return node
 
 
+def _split_index(path: str) -> tuple[str, int | None]:
+    """("drag.coeffs", 0) for "drag.coeffs[0]", (path, None) for a path without an index."""
+    if path.endswith("]") and "[" in path:
+        base, index = path[:-1].split("[", 1)
+        if index.isdigit():
+            return base, int(index)
+    return path, None
+
+
 def get_parameter(model: eqx.Module, path: str) -> Array:
-    """The parameter of `model` at the dotted `path` (a ValueError names the valid paths)."""
+    """The parameter of `model` at the dotted `path` (a ValueError names the valid paths).
+
+    A path may end in an index, "drag.coeffs[0]": one element of a 1-D array parameter (the
+    names of a fit's `stderr`).
+    """
+    base, index = _split_index(path)
     try:
-        node = _walk(model, path)
+        node = _walk(model, base)
     except (AttributeError, KeyError, TypeError):
         node = None
+    if eqx.is_array(node) and index is not None:
+        node = node[index] if node.ndim == 1 and index < node.shape[0] else None
     if not eqx.is_array(node):
         raise ValueError(
             f"{path!r} is not a parameter of this model; its parameters are "
-            f"{', '.join(parameter_paths(model))}."
+            f"{', '.join(parameter_paths(model))} (an element of an array one as "
+            f'"path[i]").'
         )
     return node
 
 
 def with_parameters(model: eqx.Module, values: Mapping[str, ArrayLike]) -> eqx.Module:
-    """A copy of `model` with the parameters at the given paths replaced (as float arrays).
+    """A copy of `model` with the parameters at the given paths replaced (as float arrays);
+    an indexed path ("drag.coeffs[0]") replaces one element (along the last axis of a
+    batch of values).
 
     No validation happens here, so that it works under jit and vmap; see `check_parameters`.
     """
     if not values:
         return model
-    paths = tuple(values)
-    for path in paths:
+    for path in values:
         get_parameter(model, path)
-    new = [jnp.asarray(values[path], dtype=float) for path in paths]
-    return eqx.tree_at(lambda m: [_walk(m, path) for path in paths], model, new)
+    new = {}
+    for path, value in values.items():
+        base, index = _split_index(path)
+        value = jnp.asarray(value, dtype=float)
+        if index is None:
+            new[base] = value
+            continue
+        array = new.get(base, _walk(model, base))
+        array = jnp.broadcast_to(
+            array, jnp.broadcast_shapes(array.shape[:-1], value.shape) + array.shape[-1:]
+        )
+        new[base] = array.at[..., index].set(value)
+    paths = tuple(new)
+    return eqx.tree_at(lambda m: [_walk(m, path) for path in paths], model, list(new.values()))
 
 
 def _run_checks(module: eqx.Module) -> None:

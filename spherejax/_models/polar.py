@@ -18,12 +18,13 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from .._core.checks import safe_sqrt
+from .._core.status import OUTCOME_WORDS, Status
 from .._core.types import Array, ArrayLike, Bool, Coords, Float, Scalar, State
 from .._surfaces.profiles import AbstractSurface
 from . import rolling as _rolling
-from .abstract import AbstractModel, relative_energy_change
+from .abstract import relative_energy_change
 from .drag import AbstractDrag
+from .rolling_model import AbstractRollingModel, initialise
 from .stops import POLAR_VALIDITY_STOPS, contact_stops
 
 POLAR_OBSERVABLES = {
@@ -47,7 +48,7 @@ POLAR_OBSERVABLES = {
 paper's cases; any consistent set of units works."""
 
 
-class RollingSphere(AbstractModel):
+class RollingSphere(AbstractRollingModel):
     """A sphere of mass m and moment of inertia k m r^2 rolling without slipping on a surface.
 
     **Arguments:**
@@ -89,10 +90,8 @@ class RollingSphere(AbstractModel):
         rolling_resistance: ArrayLike | None = None,
         resistance_speed: ArrayLike = 1e-3,
     ):
-        self.surface, self.drag, self.rolling = surface, drag, rolling
-        values = (k, g, m, mu_static, rolling_resistance, resistance_speed)
-        for name, value in zip(_rolling.PARAMETERS, values, strict=True):
-            setattr(self, name, _rolling.as_parameter(value))
+        values = dict(k=k, g=g, m=m, mu_static=mu_static, rolling_resistance=rolling_resistance)
+        initialise(self, surface, drag, rolling, values | dict(resistance_speed=resistance_speed))
 
     def __check_init__(self):
         if not isinstance(self.surface, AbstractSurface):
@@ -110,6 +109,36 @@ class RollingSphere(AbstractModel):
     @property
     def observables(self) -> dict[str, tuple[str, str]]:
         return _rolling.observables(POLAR_OBSERVABLES, self.rolling)
+
+    @property
+    def radius(self) -> Array:
+        """0: point contact, the paper's idealisation (the contact point is the centre)."""
+        return jnp.zeros_like(self.m)
+
+    @property
+    def polar(self) -> bool:
+        return True
+
+    @property
+    def axisymmetric(self) -> bool:
+        return True
+
+    @property
+    def outcome_words(self) -> dict[Status, str]:
+        """SINGULAR is a fall into the singular centre (or the domain's inner edge)."""
+        return dict(OUTCOME_WORDS)
+
+    def contact_point(self, y: State) -> Float[Array, "3"]:
+        """The centre: point contact."""
+        return self.position(y)
+
+    def polar_state(self, y: State) -> Float[Array, "4"]:
+        """(rho, rhodot, phi, phidot), the state without the marble's spin."""
+        return y[:4]
+
+    def fit_margin(self, y: State) -> Scalar:
+        """1: a point always fits."""
+        return jnp.ones_like(y[0])
 
     # -- the Lagrangian and its ingredients, in generalized coordinates q = (rho, phi) ------------
 
@@ -136,10 +165,6 @@ class RollingSphere(AbstractModel):
         """f(rho), the height of the centre."""
         return self.surface.height(q[0])
 
-    def lagrangian(self, q: Coords, qdot: Coords) -> Scalar:
-        """L = m (1 + k) |v|^2 / 2 - m g f(rho), eq. (13)."""
-        return _rolling.lagrangian(self, q, qdot)
-
     def accelerations(self, q: Coords, qdot: Coords, spin: Scalar | None = None) -> Coords:
         """(rhoddot, phiddot) from the Euler–Lagrange equations (eqs. 21-22, 50-51) by autodiff;
         the marble's spin (if given) adds its force."""
@@ -158,20 +183,12 @@ class RollingSphere(AbstractModel):
 
     # -- the embedding in space and the contact forces -------------------------------------------
 
-    def position(self, y: State) -> Float[Array, "3"]:
-        """The sphere's centre (x, y, z) = (rho cos phi, rho sin phi, f(rho)), eqs. (3)-(4)."""
-        return self.centre(y[0:4:2])
-
     def normal(self, q: Coords) -> Float[Array, "3"]:
         """The upward unit normal (-f' cos phi, -f' sin phi, 1) / sqrt(1 + f'^2) at q."""
         slope, phi = self.surface.slope(q[0]), q[1]
         return jnp.stack([-slope * jnp.cos(phi), -slope * jnp.sin(phi), 1.0]) / jnp.sqrt(
             1 + slope**2
         )
-
-    def unit_normal(self, y: State) -> Float[Array, "3"]:
-        """The upward unit normal at the contact."""
-        return self.normal(y[0:4:2])
 
     def normal_parts(self, q: Coords, qdot: Coords) -> tuple[Scalar, Scalar]:
         """(a.n, n_z). J qddot is tangent, so a.n is the surface's second fundamental form on the
@@ -182,32 +199,12 @@ class RollingSphere(AbstractModel):
         root = jnp.sqrt(1 + slope**2)
         return (curvature * rhodot**2 + slope * rho * phidot**2) / root, 1 / root
 
-    def acceleration(self, y: State) -> Float[Array, "3"]:
-        """The acceleration of the centre in space, a = J qddot + (dJ/dt) qdot."""
-        return _rolling.acceleration(self, y)
-
-    def normal_force(self, y: State) -> Scalar:
-        """The physical normal force N = m (a.n + g n_z); negative means the sphere would leave."""
-        return _rolling.normal_force(self, *self.coordinates(y))
-
     def normal_force_paper(self, y: State) -> Scalar:
         """The paper's eq. (61), through the identity m ((1 + k) a.n + g n_z) (finite at f' = 0)."""
         a_normal, normal_z = self.normal_parts(*self.coordinates(y))
         return self.m * ((1 + self.k) * a_normal + self.g * normal_z)
 
-    def friction_force(self, y: State) -> Scalar:
-        """|f| = k m |a_t|, the static friction that rolling without slipping requires."""
-        return _rolling.friction_force(self, y)
-
     # -- observables of a state y = (rho, rhodot, phi, phidot) ------------------------------------
-
-    def speed(self, y: State) -> Scalar:
-        """|v|, the speed of the sphere's centre."""
-        return safe_sqrt(self.speed_squared(*self.coordinates(y)))
-
-    def kinetic_energy(self, y: State) -> Scalar:
-        """T = m (1 + k) |v|^2 / 2, eq. (9), translation plus rolling."""
-        return _rolling.kinetic_energy(self, y)
 
     def potential_energy(self, y: State) -> Scalar:
         """V = m g f(rho), eqs. (5) and (12)."""
@@ -263,9 +260,6 @@ class RollingSphere(AbstractModel):
             "z_min": jnp.nanmin(heights),
             "energy_drift": relative_energy_change(self, y0, states),
         }
-
-    def summary_units(self) -> dict[str, str]:
-        return dict(_rolling.SUMMARY_UNITS)
 
 
 # Traced once per model structure and reused at every call site of a solve (each Runge–Kutta

@@ -60,7 +60,7 @@ def _steepness(t, y, model: AbstractModel):
 
 
 def _axis(t, y, model: AbstractModel):
-    return y[0]
+    return model.polar_state(y)[0]
 
 
 def _domain_edge(t, y, model: AbstractModel):

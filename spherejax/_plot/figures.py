@@ -15,8 +15,7 @@ from matplotlib import animation
 from matplotlib.figure import Figure
 
 from .._analysis import orbits as analysis
-from .._core.status import NUMERICAL_FAILURES, OUTCOME_WORDS, Status
-from .._models.polar import RollingSphere
+from .._core.status import NUMERICAL_FAILURES, Status
 from .._solve.trajectory import Trajectory
 from .._surfaces.rotating import Rotating
 
@@ -35,7 +34,7 @@ def status_line(traj: Trajectory) -> str:
     status, t_end = Status(int(traj.status)), float(traj.t_end)
     if status == Status.SUCCESS:
         return f"t = {float(traj.t[0]):.4g} to {t_end:.4g} s"
-    words = status.name if status in NUMERICAL_FAILURES else OUTCOME_WORDS[status]
+    words = status.name if status in NUMERICAL_FAILURES else traj.model.outcome_words[status]
     return f"{words} at t = {t_end:.4g} s"
 
 
@@ -59,7 +58,7 @@ def orbit_xy(traj: Trajectory, title: str | None = None) -> Figure:
     ax.plot(x, y, lw=0.8, color="C0")
     _start_and_end(ax, traj, x, y)
     ax.set_aspect("equal", adjustable="datalim")
-    polar = isinstance(traj.model, RollingSphere)
+    polar = traj.model.polar
     ax.set_xlabel(r"$x = \rho\cos\varphi$ [m]" if polar else "x of the centre [m]")
     ax.set_ylabel(r"$y = \rho\sin\varphi$ [m]" if polar else "y of the centre [m]")
     _title(ax, traj, title, "x-y orbit")
@@ -71,11 +70,11 @@ def _surface_patch(traj: Trajectory, resolution: int, angle: float = 0.0):
     """The surface around the path: a ring about the axis for the paper's model, a rectangle
     about the contact points for a ball (NaN off the surface's domain); a turning surface as it
     is when it has turned by `angle`."""
-    if isinstance(traj.model, RollingSphere):
+    if traj.model.polar:
         return _surface_ring(traj, _finite(traj, "rho")[0], resolution)
     surface = traj.model.surface
     surface = surface.at(jnp.asarray(angle, float)) if isinstance(surface, Rotating) else surface
-    contact = np.asarray(traj.ys)[:, 0:4:2]
+    contact = np.asarray(traj.contact)[:, :2]
     contact = contact[np.all(np.isfinite(contact), axis=1)]
     low, high = contact.min(axis=0), contact.max(axis=0)
     pad = np.maximum(0.15 * (high - low), 0.1 * np.max(np.abs(contact)) + 1e-12)
@@ -203,12 +202,15 @@ def energies(traj: Trajectory, title: str | None = None) -> Figure:
 
 
 def normal_force(traj: Trajectory, title: str | None = None) -> Figure:
-    """The normal force N (physical) and the paper's eq. (61) against time (Figs. 30-31)."""
-    t, physical, paper = _finite(traj, "t", "normal_force", "normal_force_paper")
+    """The normal force N (physical) and, where the model has it, the paper's eq. (61) against
+    time (Figs. 30-31)."""
+    paper = "normal_force_paper" in traj.model.observables
+    t, physical, *rest = _finite(traj, "t", "normal_force", *(("normal_force_paper",) * paper))
     fig = Figure(figsize=(6, 4), layout="constrained")
     ax = fig.add_subplot()
     ax.plot(t, physical, label="N = m (a.n + g n_z)")
-    ax.plot(t, paper, "--", label="paper's eq. (61)")
+    for values in rest:
+        ax.plot(t, values, "--", label="paper's eq. (61)")
     ax.axhline(0.0, color="0.5", lw=0.8)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("normal force [N]")
@@ -218,7 +220,16 @@ def normal_force(traj: Trajectory, title: str | None = None) -> Figure:
 
 
 def effective_potential(model, y0, title: str | None = None, num: int = 400) -> Figure:
-    """V_eff(rho) (eq. 31) with the orbit's energy and its turning points (frictionless)."""
+    """V_eff(rho) (eq. 31) with the orbit's energy and its turning points (frictionless).
+
+    **Arguments:** `model`, a model in polar coordinates (`sj.RollingSphere`); `y0`, its state.
+    Raises ValueError for any other model.
+    """
+    if not model.polar:
+        raise ValueError(
+            f"effective_potential needs a model in polar coordinates, sj.RollingSphere(profile, "
+            f"...); {type(model).__name__} has the state {', '.join(model.state_names)}."
+        )
     y0 = jnp.asarray(y0, dtype=float)
     rho_min, rho_max = (float(x) for x in analysis.turning_points(model, y0))
     energy = float(model.energy(y0))
@@ -278,9 +289,11 @@ def _fitted_path(ax, result, t_end: float, label: str):
     from .._solve.simulate import simulate_to_end
 
     traj = simulate_to_end(result.model, result.y0, t_end, num_points=4000)
-    x, y, rho, phi = _finite(traj, "x", "y", "rho", "phi")
+    x, y = _finite(traj, "x", "y")
+    polar = np.asarray(traj.polar)  # the contact point's (rho, rhodot, phi, phidot)
+    keep = np.all(np.isfinite(polar), axis=1)
     ax.plot(x, y, lw=1.0, color="C0", label=label)
-    return rho, phi
+    return polar[keep, 0], polar[keep, 2]
 
 
 def fit_diagnostics(
@@ -352,7 +365,7 @@ def animate(traj: Trajectory, path, frames: int = 150, fps: int = 25) -> Figure:
     times = _frame_times(traj, frames)
     fig = Figure(figsize=(4.8, 4.2), dpi=72, layout="constrained")
     ax = fig.add_subplot(projection="3d")
-    moving = isinstance(getattr(traj.model, "surface", None), Rotating)
+    moving = isinstance(traj.model.surface, Rotating)
     if moving:
         angle = _finite(traj, "t", "x", "y", "z", "surface_angle")[4]
         angles = np.interp(times, t, angle)

@@ -238,7 +238,7 @@ class SolveSetup:
         # edge (every step beyond it met the undefined surface) or a ball's radius of curvature
         # (the contact point's speed diverges like the inverse square root of the time left).
         collapses = (
-            (DOMAIN_EDGE_STOP, jnp.abs, EDGE_TOLERANCE * scales[0]),
+            (DOMAIN_EDGE_STOP, jnp.abs, EDGE_TOLERANCE * model.length_scale(scales)),
             (FIT_STOP, lambda margin: margin, FIT_TOLERANCE),
         )
         for stop, size, tolerance in collapses:

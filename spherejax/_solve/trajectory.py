@@ -1,5 +1,7 @@
 """Trajectory: the samples of a solve, its status, and quantities derived from the samples."""
 
+import functools
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -12,13 +14,16 @@ from .._models.abstract import AbstractModel, per_state
 
 @persistent_jit
 def _of_each_state(model: AbstractModel, name: str, ys: Array) -> Array:
-    """The model's method `name` of one state (its `position` (3,), any other a scalar) at each
-    state of `ys` (..., d), compiled in one function (op by op, a trajectory's observables took
-    seconds)."""
-    if name == "position":
-        dim = len(model.state_names)
-        return jnp.vectorize(model.position, signature=f"({dim})->(3)")(ys)
-    return per_state(model, getattr(model, name), ys)
+    """The model's method `name` of one state (`position` and `contact_point` (3,),
+    `polar_state` (4,), any observable a scalar) at each state of `ys` (..., d), compiled in one
+    function (op by op, a trajectory's observables took seconds)."""
+    dim = len(model.state_names)
+    vectors = {"position": model.position, "contact_point": model.contact_point}
+    if name in vectors:
+        return jnp.vectorize(vectors[name], signature=f"({dim})->(3)")(ys)
+    if name == "polar_state":
+        return jnp.vectorize(model.polar_state, signature=f"({dim})->(4)")(ys)
+    return per_state(model, functools.partial(model.observable, name), ys)
 
 
 class Trajectory(eqx.Module):
@@ -63,6 +68,16 @@ class Trajectory(eqx.Module):
     def position(self) -> Float[Array, "*batch T 3"]:
         """The centre (x, y, z) at each sample."""
         return _of_each_state(self.model, "position", self.ys)
+
+    @property
+    def contact(self) -> Float[Array, "*batch T 3"]:
+        """The contact point (x, y, z) at each sample (the centre for point contact)."""
+        return _of_each_state(self.model, "contact_point", self.ys)
+
+    @property
+    def polar(self) -> Float[Array, "*batch T 4"]:
+        """(rho, rhodot, phi, phidot) of the contact point at each sample, for any model."""
+        return _of_each_state(self.model, "polar_state", self.ys)
 
     @property
     def x(self) -> Array:
@@ -125,7 +140,9 @@ class Trajectory(eqx.Module):
     def to_xarray(self):
         """The samples as an `xarray.Dataset` (dimension `t`, and `trajectory` for a batch), with
         units and descriptions as attributes, the status per solve, and the model's parameters
-        (by path) and the status message as attributes. `.to_dataframe()` gives pandas."""
+        (by path; a parameter of more than one dimension, a height map's, flattened in C order
+        beside its `<path>.shape`) and the status message as attributes. `.to_dataframe()`
+        gives pandas."""
         import xarray as xr
 
         from .._models.params import get_parameter, parameter_paths
@@ -142,7 +159,10 @@ class Trajectory(eqx.Module):
         variables["num_steps"] = (per_solve, np.asarray(self.num_steps, dtype=np.int32), {})
         attrs = {"model": type(self.model).__name__, "message": self.message}
         for path in parameter_paths(self.model):
-            attrs[path] = np.asarray(get_parameter(self.model, path), dtype=float)
+            value = np.asarray(get_parameter(self.model, path), dtype=float)
+            attrs[path] = value.ravel() if value.ndim > 1 else value  # netCDF: 1-D at most
+            if value.ndim > 1:
+                attrs[f"{path}.shape"] = np.asarray(value.shape, dtype=np.int64)
         coords = {"t": ("t", data["t"], {"units": "s", "long_name": "time"})}
         return xr.Dataset(variables, coords=coords, attrs=attrs)
 

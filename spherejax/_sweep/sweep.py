@@ -48,11 +48,14 @@ def sweep_grid(
       The first axis varies slowest (`numpy.meshgrid(..., indexing="ij")`), so results reshape
       to the axes' lengths.
     - `model`: the model whose `state_names` name the state components; None for a
-      `RollingSphere`.
+      `RollingSphere` (then any other name must be a parameter path).
 
     **Returns:** `(y0s, params)`: the (N, d) initial states and the per-row parameter values.
+    Raises ValueError for a name that is another model's state component without `model=`.
     """
     names = STATE_NAMES if model is None else model.state_names
+    if model is None:
+        _check_polar_names(axes)
     base = np.asarray(y0, dtype=float)
     if base.shape != (len(names),):
         raise ValueError(f"y0 must have shape ({len(names)},), got {base.shape}.")
@@ -66,6 +69,20 @@ def sweep_grid(
         else:
             params[name] = column
     return y0s, params
+
+
+OTHER_STATE_NAMES = ("x", "xdot", "y", "ydot", "spin", "surface_angle")
+"""State components of models other than the rubber `RollingSphere` (a RollingBall's, the
+marble's spin, a turning surface's angle): `sweep_grid` needs their `model=`."""
+
+
+def _check_polar_names(axes: Mapping[str, ArrayLike]) -> None:
+    for name in axes:
+        if name in OTHER_STATE_NAMES:
+            raise ValueError(
+                f"sweep_grid: {name!r} is not a state component of the rubber RollingSphere "
+                f"({', '.join(STATE_NAMES)}); pass model= to name the state of another model."
+            )
 
 
 LANES = 64
@@ -201,7 +218,8 @@ def sweep(
     - `resume`: continue a store that holds this sweep (an error if it holds another);
       False overwrites it.
     - `progress`: a tqdm progress bar (rate and ETA) when standard error is a terminal.
-    - `trajectories`: also keep the samples (N, num_points, 4); for small sweeps.
+    - `trajectories`: also keep the samples (N, num_points, d), d = len(model.state_names);
+      for small sweeps.
     - `num_points`: samples per trajectory; the model's summaries (rho_min, rho_max, z_min and
       the energy change) are taken over them and the end state. `rtol`, `atol`, `max_steps`,
       `events` (functions (t, y, model) whose down-crossing of zero stops a row with status
