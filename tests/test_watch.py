@@ -10,7 +10,7 @@ from newton_reference import HARD_CASE, WELL, first_stop, liftoff_cases
 
 import spherejax as sj
 from spherejax import Status
-from spherejax._solve.kernel import _status_from_result
+from spherejax._solve.kernel import status_from_result
 
 STATUS_OF_KIND = {
     "liftoff": Status.LIFTOFF,
@@ -99,7 +99,7 @@ def test_a_dip_below_zero_within_one_step_is_caught():
     ],
 )
 def test_a_failed_root_find_is_not_called_nonfinite(result, expected):
-    status = Status(int(_status_from_result(result, jnp.asarray(Status.LIFTOFF))))
+    status = Status(int(status_from_result(result, jnp.asarray(Status.LIFTOFF))))
     if expected == "not located":
         assert status == Status.EVENT_NOT_LOCATED and "root finder" in status.message
     else:

@@ -24,7 +24,7 @@ from .._core.checks import check_parameter, concrete_values
 from .._core.status import Status
 from .._core.types import Array, ArrayLike, Complex, Float, Int, Scalar
 from .._models.abstract import AbstractModel
-from .._solve.kernel import _status_from_result, check_tolerances
+from .._solve.kernel import check_tolerances, status_from_result
 
 DRIVEN = ("surface_angle",)
 """State components whose motion is prescribed, left out of the monodromy."""
@@ -130,7 +130,7 @@ def _monodromy(model, y0, period, rtol, atol, max_steps, free):
         )
     variations = sol.ys[1][0]
     monodromy = scales[free][:, None] * variations[free] / scales[free][None, :]
-    status = _status_from_result(sol.result, Status.SUCCESS)
+    status = status_from_result(sol.result, Status.SUCCESS)
     status = jnp.where(jnp.all(jnp.isfinite(monodromy)), status, Status.NONFINITE)
     monodromy = jnp.where(jnp.isfinite(monodromy), monodromy, 0.0)
     status = jnp.where(valid, status, Status.INVALID_INPUT)

@@ -235,7 +235,8 @@ def effective_potential(model, y0, title: str | None = None, num: int = 400) -> 
     energy = float(model.energy(y0))
     turning = [r for r in (rho_min, rho_max) if np.isfinite(r)]
     inner = max(float(model.surface.inner_edge()), 0.0)
-    near, far = min(turning + [float(y0[0])]), max(turning + [float(y0[0])])
+    start = float(model.polar_state(y0)[0])
+    near, far = min(turning + [start]), max(turning + [start])
     rho = np.linspace(inner + 0.3 * (near - inner), 1.5 * far, num)
     potential = np.asarray(analysis.effective_potential(model, rho, model.angular_momentum(y0)))
     fig = Figure(figsize=(6, 4), layout="constrained")

@@ -107,7 +107,7 @@ def stage_loop(adjoint: diffrax.AbstractAdjoint) -> str | None:
     return None
 
 
-def _status_from_result(result: diffrax.RESULTS, stop_status: Array) -> Array:
+def status_from_result(result: diffrax.RESULTS, stop_status: Array) -> Array:
     """Map diffrax's result to an `sj.Status` code; `stop_status` is the status of the stop that
     fired, used where an event ended the solve.
 
@@ -221,7 +221,7 @@ class SolveSetup:
         scales, stops, model, t0 = self.scales, self.stops, self.model, self.t0
         stopped = result == diffrax.RESULTS.event_occurred
         stop_index = jnp.where(stopped, self.watch.which(t_end, u_end), -1)
-        status = _status_from_result(result, jnp.asarray([s.status for s in stops])[stop_index])
+        status = status_from_result(result, jnp.asarray([s.status for s in stops])[stop_index])
         # Overflowing inputs can make diffrax's first step, and so its time, NaN: nothing was
         # reached.
         finite_time = jnp.isfinite(t_end)
