@@ -112,3 +112,11 @@ def closed_form_contact(y, a, h, n, k, g, m=1.0, coeffs=()):
     paper = -(m * (1 + k) * (rhoddot - phidot**2 * rho) + psi * rhodot) * root / slope
     friction = k * m * np.linalg.norm(accel - a_normal * normal)
     return normal_force, paper, friction
+
+
+def bowl_grid(half_width=1.5, num=7, a=0.5):
+    """(x, y, z) of the bowl z = a (x^2 + y^2) / 2 sampled on a num x num grid over
+    [-half_width, half_width]^2, z[i, j] at (x[i], y[j]): a small height map for GridSurface."""
+    x = np.linspace(-half_width, half_width, num)
+    grid_x, grid_y = np.meshgrid(x, x, indexing="ij")
+    return x, x.copy(), 0.5 * a * (grid_x**2 + grid_y**2)

@@ -181,9 +181,10 @@ def _check_kind(path, data: dict, kind: str) -> None:
             f'{path}: sphere.radius needs a ball model: set [surface] kind = "revolution" '
             '(the "power" kind is the paper\'s point contact)'
         )
-    names = ("rho", "rhodot", "phi", "phidot") if polar else ("x", "xdot", "y", "ydot")
-    rolling = data.get("sphere", {}).get("rolling", "rubber")
-    names += ("spin",) if rolling == "marble" else ()
+    from .._models.rolling import state_names
+
+    coordinates = ("rho", "rhodot", "phi", "phidot") if polar else ("x", "xdot", "y", "ydot")
+    names = state_names(coordinates, data.get("sphere", {}).get("rolling", "rubber"))
     names += ("surface_angle",) if "omega" in data.get("surface", {}) else ()
     hints = {
         "spin": ' (a spin needs [sphere] rolling = "marble")',
