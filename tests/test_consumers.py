@@ -100,7 +100,7 @@ def _needs_model(call):
     try:
         return call()
     except ValueError as error:
-        assert "sj.Rolling" in str(error) or "needs" in str(error), str(error)
+        assert "needs" in str(error) and "sj.Rolling" in str(error), str(error)
         return None
 
 
@@ -113,7 +113,7 @@ def test_every_figure_and_export(name, solved, tmp_path):
     for figure in FIGURES:
         assert getattr(plot, figure)(traj).axes, figure
     potential = _needs_model(lambda: plot.effective_potential(model, y0))
-    assert (potential is not None) == model.polar
+    assert (potential is not None) == (model.polar and not model.has_spin)
     plot.animate(traj, tmp_path / "run.gif", frames=2)
     assert (tmp_path / "run.gif").stat().st_size > 0
     data = traj.to_xarray()

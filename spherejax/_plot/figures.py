@@ -222,13 +222,14 @@ def normal_force(traj: Trajectory, title: str | None = None) -> Figure:
 def effective_potential(model, y0, title: str | None = None, num: int = 400) -> Figure:
     """V_eff(rho) (eq. 31) with the orbit's energy and its turning points (frictionless).
 
-    **Arguments:** `model`, a model in polar coordinates (`sj.RollingSphere`); `y0`, its state.
-    Raises ValueError for any other model.
+    **Arguments:** `model`, the rubber model in polar coordinates (`sj.RollingSphere`); `y0`,
+    its state. Raises ValueError for any other model (a marble's L_z is not conserved).
     """
-    if not model.polar:
+    if not model.polar or model.has_spin:
         raise ValueError(
-            f"effective_potential needs a model in polar coordinates, sj.RollingSphere(profile, "
-            f"...); {type(model).__name__} has the state {', '.join(model.state_names)}."
+            "effective_potential needs the rubber model in polar coordinates, "
+            f"sj.RollingSphere(profile, rolling='rubber'); this {type(model).__name__} has the "
+            f"state {', '.join(model.state_names)}."
         )
     y0 = jnp.asarray(y0, dtype=float)
     rho_min, rho_max = (float(x) for x in analysis.turning_points(model, y0))
