@@ -37,7 +37,8 @@ rho, rhodot, phi, phidot (power) or x, xdot, y, ydot, and spin (marble);
 [fit.target] semi_major_axis, eccentricity, GM, periapsis_angle. Examples: examples/*.toml.
 Exit codes: 0 a result, 1 a numerical failure or an unconverged fit, 2 bad input."""
 
-PACKAGE = pathlib.Path(__file__).resolve().parent
+PACKAGE = pathlib.Path(__file__).resolve().parent.parent
+"""The package folder: a ValueError raised by a module under it is a check of the user's values."""
 
 
 def _positive(text: str) -> float:
