@@ -11,7 +11,7 @@ from newton_reference import HARD_CASE, WELL, first_stop, liftoff_cases
 import spherejax as sj
 from spherejax import Status
 from spherejax._models.stops import all_stops
-from spherejax._solve.kernel import _status_from_result
+from spherejax._solve.kernel import status_from_result
 from spherejax._solve.watch import BracketingBisection
 
 STATUS_OF_KIND = {
@@ -117,7 +117,7 @@ def test_the_bracketing_bisection_stops_on_the_brackets_width_whatever_the_slope
     ],
 )
 def test_a_failed_root_find_is_not_called_nonfinite(result, expected):
-    status = Status(int(_status_from_result(result, jnp.asarray(Status.LIFTOFF))))
+    status = Status(int(status_from_result(result, jnp.asarray(Status.LIFTOFF))))
     if expected == "not located":
         assert status == Status.EVENT_NOT_LOCATED and "root finder" in status.message
     else:

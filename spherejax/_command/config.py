@@ -181,9 +181,10 @@ def _check_kind(path, data: dict, kind: str) -> None:
             f'{path}: sphere.radius needs a ball model: set [surface] kind = "revolution" '
             '(the "power" kind is the paper\'s point contact)'
         )
-    names = ("rho", "rhodot", "phi", "phidot") if polar else ("x", "xdot", "y", "ydot")
-    rolling = data.get("sphere", {}).get("rolling", "rubber")
-    names += ("spin",) if rolling == "marble" else ()
+    from .._models.rolling import state_names
+
+    coordinates = ("rho", "rhodot", "phi", "phidot") if polar else ("x", "xdot", "y", "ydot")
+    names = state_names(coordinates, data.get("sphere", {}).get("rolling", "rubber"))
     names += ("surface_angle",) if "omega" in data.get("surface", {}) else ()
     hints = {
         "spin": ' (a spin needs [sphere] rolling = "marble")',
@@ -264,7 +265,7 @@ def model_and_state(config: dict):
     initial = config.get("initial", {})
     y0 = [initial.get(name, 0.0) for name in model.state_names]
     if not bool(model.valid_state(jnp.asarray(y0, dtype=float))):
-        pairs = zip(model.state_names[0:4:2], y0[0:4:2], strict=True)
+        pairs = zip(model.state_names, y0, strict=True)
         where = ", ".join(f"{name} = {value}" for name, value in pairs)
         raise ConfigError(f"{config['_path']}: initial {where} is outside the surface's domain")
     return model, y0

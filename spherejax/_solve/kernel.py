@@ -143,7 +143,7 @@ def stage_loop(adjoint: diffrax.AbstractAdjoint) -> str | None:
     return None
 
 
-def _status_from_result(result: diffrax.RESULTS, stop_status: Array) -> Array:
+def status_from_result(result: diffrax.RESULTS, stop_status: Array) -> Array:
     """Map diffrax's result to an `sj.Status` code; `stop_status` is the status of the stop that
     fired, used where an event ended the solve.
 
@@ -258,7 +258,7 @@ class SolveSetup:
         scales, stops, model, t0 = self.scales, self.stops, self.model, self.t0
         stopped = result == diffrax.RESULTS.event_occurred
         stop_index = jnp.where(stopped, self.watch.which(t_end, u_end), -1)
-        status = _status_from_result(result, jnp.asarray([s.status for s in stops])[stop_index])
+        status = status_from_result(result, jnp.asarray([s.status for s in stops])[stop_index])
         # Overflowing inputs can make diffrax's first step, and so its time, NaN: nothing was
         # reached.
         finite_time = jnp.isfinite(t_end)
@@ -275,7 +275,7 @@ class SolveSetup:
         # edge (every step beyond it met the undefined surface) or a ball's radius of curvature
         # (the contact point's speed diverges like the inverse square root of the time left).
         collapses = (
-            (DOMAIN_EDGE_STOP, jnp.abs, EDGE_TOLERANCE * scales[0]),
+            (DOMAIN_EDGE_STOP, jnp.abs, EDGE_TOLERANCE * model.length_scale(scales)),
             (FIT_STOP, lambda margin: margin, FIT_TOLERANCE),
         )
         for stop, size, tolerance in collapses:
