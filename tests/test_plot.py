@@ -245,6 +245,23 @@ def _synthetic(axes: dict, units: dict | None = None) -> sj.SweepResult:
     )  # fmt: skip
 
 
+def test_each_model_names_the_units_of_its_parameters():
+    """By dimensional analysis: z = a (rho - h)^n makes a m^(1-n); z = (a x^2 + b y^2) / 2 makes
+    a and b 1/m; a height map's heights are m; a turning rate rad/s; k and mu are pure numbers."""
+    polar = sj.RollingSphere(sj.PowerSurface(1.0, 0.0, 2.0)).parameter_units()
+    assert polar["surface.a"] == "m^(1-n)" and polar["surface.h"] == "m" and polar["k"] == "1"
+    assert polar["g"] == "m/s^2" and polar["m"] == "kg" and "radius" not in polar
+    turning = sj.RollingBall(sj.Rotating(sj.Paraboloid(1.0, -2.0), 1.0), radius=0.1)
+    units = turning.parameter_units()
+    assert units["surface.surface.a"] == units["surface.surface.b"] == "1/m"
+    assert units["surface.omega"] == "rad/s" and units["radius"] == "m"
+    revolution = sj.RollingBall(sj.Revolution(sj.PowerSurface(1.0, 0.0, 2.0))).parameter_units()
+    assert revolution["surface.profile.a"] == "m^(1-n)"
+    field = sj.RollingBall(sj.HeightField(lambda x, y, p: p * x**2, 0.3)).parameter_units()
+    assert "surface.params" not in field  # the user's own parameter: no unit known
+    assert set(units) <= set(sj.parameter_paths(turning))
+
+
 def test_sweep_map_lays_out_one_two_or_three_axes_with_units_on_every_axis():
     # One axis: a line; the outcome words on its value axis.
     line = plot.sweep_map(_synthetic({"x0": np.linspace(-1, 1, 8)}))
@@ -256,7 +273,9 @@ def test_sweep_map_lays_out_one_two_or_three_axes_with_units_on_every_axis():
     assert line.axes[0].get_xlabel() == r"$\dot y_0$ [m/s]"
     # Three axes: facets over the third, its value and unit in each title, one colour bar.
     axes = {"k": [0.2, 0.4, 0.6], "surface.omega": [1.0, 2.0], "surface.a": [0.5, 1.0, 2.0]}
-    facets = plot.sweep_map(_synthetic(axes), "rho_max")
+    # The units a sweep carries (its model's `parameter_units`, as `sj.sweep` records them).
+    units = {"k": "1", "surface.omega": "rad/s", "surface.a": "m^(1-n)"}
+    facets = plot.sweep_map(_synthetic(axes, units), "rho_max")
     assert_readable(facets)
     panels = [ax for ax in facets.axes if ax.get_visible()][:3]
     assert [ax.get_title() for ax in panels] == [

@@ -160,6 +160,11 @@ class AbstractModel(eqx.Module):
     def summary_units(self) -> dict[str, str]:
         """The units of each entry of `summaries`, in the same order."""
 
+    @abc.abstractmethod
+    def parameter_units(self) -> dict[str, str]:
+        """The unit of each scalar parameter by its path ("k": "1", "surface.a": "1/m"); a
+        path not named has no unit the model knows (a `HeightField`'s own parameters)."""
+
     def energy(self, y: Array) -> Scalar:
         """E = T + V, conserved without drag."""
         return self.kinetic_energy(y) + self.potential_energy(y)

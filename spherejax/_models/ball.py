@@ -133,6 +133,9 @@ class RollingBall(AbstractRollingModel):
         base = _rolling.observables(BALL_OBSERVABLES, self.rolling)
         return {**base, **JACOBI_OBSERVABLE} if self.moving else base
 
+    def parameter_units(self) -> dict[str, str]:
+        return super().parameter_units() | {"radius": "m"}
+
     @property
     def polar(self) -> bool:
         """False: the state is Cartesian (`polar_state` gives the contact's polar view)."""

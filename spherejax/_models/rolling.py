@@ -41,6 +41,9 @@ SUMMARY_UNITS = {"rho_min": "m", "rho_max": "m", "z_min": "m", "energy_drift": "
 height and the relative energy change)."""
 PARAMETERS = ("k", "g", "m", "mu_static", "rolling_resistance", "resistance_speed")
 """The physical parameters every rolling model holds, in its constructor's order."""
+PARAMETER_UNITS = {"k": "1", "g": "m/s^2", "m": "kg", "mu_static": "1"}
+PARAMETER_UNITS |= {"rolling_resistance": "1", "resistance_speed": "m/s"}
+"""The units of `PARAMETERS`."""
 ROLLING = ("rubber", "marble")
 """The rolling models: no spin about the normal (the paper's), or free spin (classical)."""
 SPIN_OBSERVABLE = {"spin": ("m/s", "spin about the normal, r (omega . n), as a speed")}

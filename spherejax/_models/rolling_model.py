@@ -107,6 +107,11 @@ class AbstractRollingModel(AbstractModel):
     def summary_units(self) -> dict[str, str]:
         return dict(_rolling.SUMMARY_UNITS)
 
+    def parameter_units(self) -> dict[str, str]:
+        surface = {f"surface.{path}": unit for path, unit in self.surface.parameter_units().items()}
+        own = _rolling.PARAMETER_UNITS.items()
+        return surface | {name: unit for name, unit in own if getattr(self, name) is not None}
+
 
 def initialise(model: AbstractRollingModel, surface, drag, rolling: str, values: dict) -> None:
     """Set the fields every rolling model's constructor sets: the surface, the drag, the

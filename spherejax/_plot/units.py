@@ -3,13 +3,13 @@
 A sweep's coordinates are named as in its store (`rho0`, `ydot0` for a state component that
 varies, the path `k`, `surface.a` for a parameter); a summary by its field name (`rho_max`,
 `t_end`). Units come, in this order, from the caller (`units=`), from the sweep itself
-(`SweepResult.units`, the model's own), and from the tables below; a name with none reads `[?]`.
+(`SweepResult.units`: the model's own, its parameters' from `AbstractModel.parameter_units`), and
+for state components and summaries from the tables below; a name with none reads `[?]`.
 """
 
 import re
 
 from .._models.rolling import SUMMARY_UNITS
-from .._sweep.store import PARAMETER_UNITS
 
 STATE_SYMBOLS = {
     "rho": r"\rho",
@@ -63,7 +63,7 @@ def known_unit(name: str) -> str | None:
     """The unit of a coordinate or summary name from the tables, or None if not known."""
     if name.endswith("0") and name[:-1] in STATE_UNITS:
         return STATE_UNITS[name[:-1]]
-    return FIELD_UNITS.get(name, PARAMETER_UNITS.get(name))
+    return FIELD_UNITS.get(name)
 
 
 def axis_label(name: str, *sources: dict | None) -> str:

@@ -58,6 +58,9 @@ class GridSurface(AbstractHeightField):
         """The C2 interpolant of the heights (its coefficients are a function of z)."""
         return interpax.Interpolator2D(self.x, self.y, self.z, method=METHOD, extrap=False)
 
+    def parameter_units(self) -> dict[str, str]:
+        return {"z": "m"}
+
     def height(self, x: Scalar, y: Scalar) -> Scalar:
         return _evaluate(self.spline(), x, y)
 

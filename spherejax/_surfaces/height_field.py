@@ -37,6 +37,11 @@ class AbstractHeightField(eqx.Module):
     def prepared(self) -> "AbstractHeightField":
         """The same surface with what every evaluation reuses computed once (itself for most)."""
 
+    def parameter_units(self) -> dict[str, str]:
+        """The unit of each scalar parameter by its path in the surface ("a": "1/m"); a
+        parameter not named (a `HeightField`'s own) has no unit the surface knows."""
+        return {}
+
     def gradient(self, x: Scalar, y: Scalar) -> Float[Array, "2"]:
         """(f_x, f_y), by autodiff."""
         return jax.grad(lambda p: self.height(p[0], p[1]))(jnp.stack([x, y]))
@@ -117,6 +122,9 @@ class Paraboloid(AbstractHeightField):
         self.a = _as_float_array(a, "a", "Paraboloid")
         self.b = _as_float_array(b, "b", "Paraboloid")
 
+    def parameter_units(self) -> dict[str, str]:
+        return {"a": "1/m", "b": "1/m"}
+
     def height(self, x: Scalar, y: Scalar) -> Scalar:
         return 0.5 * (self.a * x**2 + self.b * y**2)
 
@@ -152,6 +160,9 @@ class Revolution(AbstractHeightField):
                 f"{type(profile).__name__}."
             )
         self.profile = profile
+
+    def parameter_units(self) -> dict[str, str]:
+        return {f"profile.{path}": unit for path, unit in self.profile.parameter_units().items()}
 
     def height(self, x: Scalar, y: Scalar) -> Scalar:
         return self.profile.height(jnp.sqrt(x**2 + y**2 + AXIS_RADIUS**2))

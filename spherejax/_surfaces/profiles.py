@@ -134,6 +134,11 @@ class AbstractSurface(eqx.Module):
         """
         return extrapolated_limit(self.height, scale)
 
+    def parameter_units(self) -> dict[str, str]:
+        """The unit of each scalar parameter by its path in the surface ("a": "m^(1-n)");
+        a parameter not named has no unit the surface knows."""
+        return {}
+
     def slope(self, rho: Scalar) -> Scalar:
         """f'(rho), by autodiff."""
         return jax.grad(self.height)(rho)
@@ -193,6 +198,9 @@ class PowerSurface(AbstractSurface):
         self.h = _as_float_array(h, "h", "PowerSurface")
         self.n = _as_float_array(n, "n", "PowerSurface")
 
+    def parameter_units(self) -> dict[str, str]:
+        return {"a": "m^(1-n)", "h": "m", "n": "1"}
+
     def height(self, rho: Scalar) -> Scalar:
         return self.a * guarded_power(rho - self.h, self.n)
 
@@ -239,6 +247,9 @@ class PowerSumSurface(AbstractSurface):
                 f"{a.shape} and {n.shape}."
             )
         self.a, self.n, self.h = a, n, _as_float_array(h, "h", "PowerSumSurface")
+
+    def parameter_units(self) -> dict[str, str]:
+        return {"h": "m"}
 
     def height(self, rho: Scalar) -> Scalar:
         return jnp.sum(self.a * guarded_power(rho - self.h, self.n))

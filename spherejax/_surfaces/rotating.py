@@ -80,6 +80,11 @@ class Rotating(eqx.Module):
     def __check_init__(self):
         check_parameter("Rotating", "omega", self.omega, "finite", lambda v: True)
 
+    def parameter_units(self) -> dict[str, str]:
+        """The turning rate's unit and the turned surface's, by path ("surface.a")."""
+        inner = {f"surface.{path}": unit for path, unit in self.surface.parameter_units().items()}
+        return {"omega": "rad/s"} | inner
+
     def at(self, angle: Scalar) -> Turned:
         """The height field in the lab when the surface has turned by `angle`."""
         return Turned(self.surface, angle)

@@ -135,21 +135,17 @@ def swept_axes(y0s: np.ndarray, params: dict[str, np.ndarray], state_names) -> d
     return axes | {path: values for path, values in params.items() if values.ndim == 1}
 
 
-PARAMETER_UNITS = {"surface.a": "m^(1-n)", "surface.h": "m", "surface.n": "1", "k": "1"}
-PARAMETER_UNITS |= {"g": "m/s^2", "m": "kg", "mu_static": "1", "rolling_resistance": "1"}
-PARAMETER_UNITS |= {"radius": "m", "surface.z": "m", "surface.b": "1/m", "surface.omega": "rad/s"}
-
-
 def _axis_units(name: str, manifest: dict) -> str:
     names = manifest["state_names"]
     if name.endswith("0") and name[:-1] in names:
         return manifest["state_units"][names.index(name[:-1])]
-    return PARAMETER_UNITS.get(name, "")
+    return manifest.get("parameter_units", {}).get(name, "")
 
 
 def field_units(axes: dict, manifest: dict) -> dict[str, str]:
     """The units of a sweep's swept `axes` (by coordinate name), its solve fields and its
-    summaries, from its manifest (`state_names`, `state_units`, `summaries`); "" where unknown."""
+    summaries, from its manifest (`state_names`, `state_units`, `summaries`,
+    `parameter_units`: the model's own); "" where unknown."""
     units = {name: _axis_units(name, manifest) for name in axes}
     return units | {"t_end": "s", "num_steps": "1"} | dict(manifest["summaries"])
 

@@ -215,10 +215,13 @@ def _manifest(model, y0s, params, settings, events, resume) -> dict:
 
 
 def _described(model) -> dict:
-    """The names and units of a sweep's state and summaries."""
+    """The names and units of a sweep's state, summaries and parameters."""
     names = list(model.state_names)
     units = [model.observables[name][0] for name in names]
-    return dict(state_names=names, state_units=units, summaries=model.summary_units())
+    return dict(
+        state_names=names, state_units=units, summaries=model.summary_units(),
+        parameter_units=model.parameter_units(),
+    )  # fmt: skip
 
 
 def _open_store(store, manifest, y0s, params, ts, resume) -> SweepStore:
