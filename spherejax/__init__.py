@@ -35,7 +35,7 @@ _NAMES = {
     "SimulationError": "._solve.simulate",
     "SolveOptions": "._solve.kernel",
     "Status": "._core.status",
-    "SweepResult": "._sweep.store",
+    "SweepResult": "._sweep.result",
     "Trajectory": "._solve.trajectory",
     "get_parameter": "._models.params",
     "guarded_power": "._surfaces.profiles",

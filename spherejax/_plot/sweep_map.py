@@ -19,7 +19,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from .._core.status import OUTCOME_WORDS, Status
-from .._sweep.store import SweepResult
+from .._sweep.result import SweepResult
 from .units import axis_label
 
 FACETS_PER_ROW = 4

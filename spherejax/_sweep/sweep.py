@@ -27,9 +27,11 @@ from .._models.abstract import AbstractModel
 from .._models.params import check_parameters, get_parameter
 from .._models.stops import Event
 from .._solve.kernel import DEFAULT_MAX_STEPS
+from .axes import field_units, swept_axes
 from .chunks import padded_rows, run_chunk, solve_arguments
 from .dask_engine import run_on_cluster
-from .store import SweepResult, SweepStore, field_units, swept_axes
+from .result import SweepResult
+from .store import SweepStore
 
 FORMAT_VERSION = 4
 """Bumped whenever the stored fields or their meaning change, so that old stores are refused."""
