@@ -76,3 +76,38 @@ def test_a_public_face_only_re_exports(path):
         if isinstance(node, ast.If) and "__main__" in ast.unparse(node.test):
             continue
         assert path.name == "__init__.py", (path.name, ast.unparse(node)[:80])
+
+
+def module_imports(path: pathlib.Path) -> set[pathlib.Path]:
+    """The package's modules that the module at `path` imports, at the top or lazily."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not isinstance(node, ast.ImportFrom) or node.level == 0:
+            continue
+        base = path.parent
+        for _ in range(node.level - 1):
+            base = base.parent
+        names = [node.module] if node.module else [alias.name for alias in node.names]
+        for name in names:
+            target = base.joinpath(*name.split("."))
+            for candidate in (target.with_suffix(".py"), target / "__init__.py"):
+                if candidate.exists():
+                    found.add(candidate)
+    return found
+
+
+def import_closure(path: pathlib.Path) -> set[pathlib.Path]:
+    seen, todo = set(), [path]
+    while todo:
+        for nxt in module_imports(todo.pop()) - seen:
+            seen.add(nxt)
+            todo.append(nxt)
+    return seen
+
+
+def test_the_sweep_store_does_not_depend_on_orbit_analysis():
+    closure = import_closure(PACKAGE / "_sweep" / "store.py")
+    assert PACKAGE / "_sweep" / "axes.py" in closure
+    assert not [p for p in closure if "_analysis" in p.parts]
+    outcome = import_closure(PACKAGE / "_sweep" / "result.py")
+    assert [p for p in outcome if "_analysis" in p.parts]  # the checker sees the dependency
