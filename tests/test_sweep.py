@@ -400,7 +400,10 @@ def test_a_callable_that_cannot_be_fingerprinted_refuses_to_resume(tmp_path):
 
     model = sj.RollingSphere(sj.FunctionSurface(Profile(), 0.5))
     y0s = np.array([[1.0, 0.0, 0.0, 0.5]])
-    with pytest.raises(ValueError, match="cannot resume.*resume=False"):
+    # A new store runs, marked not resumable; reopening it to resume names the value.
+    first = sj.sweep(model, y0s, 1.0, store=tmp_path / "s", progress=False)
+    assert first.status[0] == 0
+    with pytest.raises(ValueError, match="cannot resume.*Profile.*resume=False"):
         sj.sweep(model, y0s, 1.0, store=tmp_path / "s", progress=False)
     result = sj.sweep(model, y0s, 1.0, store=tmp_path / "s", resume=False, progress=False)
     assert result.status[0] == 0

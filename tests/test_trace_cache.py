@@ -14,7 +14,12 @@ from jax.sharding import Mesh
 
 import spherejax as sj
 from spherejax._caching import trace_cache as _trace_cache
+from spherejax._caching.fingerprint import described
 from spherejax._solve import kernel as _solve
+
+
+def named_description(value):
+    return described(value)[0]
 
 # Prints a solve's end and a two-device sweep's to the last bit, and the functions it exported
 # (traced and kept): with the traces kept in argv[1], or (argv[2] == "off") with the compiled
@@ -57,7 +62,10 @@ def test_a_later_process_loads_the_solve_and_gets_the_same_bits(tmp_path):
 
 def _key(fn, *args):
     leaves, treedef = jax.tree.flatten(args)
-    return _trace_cache._key(fn, leaves, treedef)[0]
+    try:
+        return _trace_cache._key(fn, leaves, treedef)[0]
+    except _trace_cache._Unnamed:
+        return None
 
 
 def test_a_trace_is_named_by_structure_shapes_and_static_values():
@@ -184,13 +192,11 @@ class _Unprintable:
      (sj.PowerSurface(a=1.0, h=0.0, n=2.0), True)],
 )  # fmt: skip
 def test_static_values_are_named_only_when_what_they_compute_is_pinned_down(value, named):
-    from spherejax._caching.fingerprint import named_description
 
     assert (named_description(value) is not None) == named
 
 
 def test_a_mesh_is_named_by_its_devices_and_axes():
-    from spherejax._caching.fingerprint import named_description
 
     devices = np.array(jax.devices()[:1])
     batch, other = Mesh(devices, ("batch",)), Mesh(devices, ("rows",))
@@ -200,7 +206,6 @@ def test_a_mesh_is_named_by_its_devices_and_axes():
 
 
 def test_a_static_module_is_named_by_its_arrays_values_not_by_what_it_prints():
-    from spherejax._caching.fingerprint import named_description
 
     one, two = sj.PowerSurface(a=1.0, h=0.0, n=2.0), sj.PowerSurface(a=2.0, h=0.0, n=2.0)
     assert repr(one) == repr(two)  # equinox prints f64[] for each

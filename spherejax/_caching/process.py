@@ -5,8 +5,11 @@ program of your own to get what the `spherejax` command uses: float64, one XLA d
 core, and JAX's persistent compilation cache (so a second run skips most of its compiling).
 """
 
+import contextlib
 import os
 import pathlib
+import sys
+import tempfile
 
 CACHE_ENV = "JAX_COMPILATION_CACHE_DIR"
 
@@ -32,24 +35,73 @@ def default_cache_dir() -> pathlib.Path:
     return pathlib.Path(base) / "spherejax" / "jax"
 
 
-def use_compilation_cache(directory: str | os.PathLike | None = None) -> pathlib.Path:
-    """Keep every compiled function in JAX's persistent cache at `directory` (default:
-    `default_cache_dir()`), so that later processes load it instead of compiling again, and
-    spherejax's traces of its solves and analyses in its `spherejax-traces` folder, so that they
-    load those instead of tracing again (`spherejax._caching.trace_cache`).
+MAX_CACHE_BYTES = 2 * 2**30
+"""The most JAX's persistent cache keeps, in bytes: past it JAX deletes its least recently used
+entries (the kept traces have their own bound, `trace_cache.KEPT_BYTES`)."""
+_warned: set[str] = set()
 
-    **Returns:** the cache directory.
+
+def usable_cache_dir(path: pathlib.Path) -> bool:
+    """Whether `path` and its `spherejax-traces` folder exist or can be made, and take a file;
+    if not, say so once on stderr (one line) and return False.
+
+    **Arguments:** `path`, the cache directory.
+    """
+    try:
+        traces = path / "spherejax-traces"
+        traces.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=traces, prefix=".probe-") as probe:
+            probe.write(b"spherejax")
+            probe.flush()
+            os.fsync(probe.fileno())
+        return True
+    except OSError as error:  # unwritable, a file in its place, a full disk
+        if str(path) not in _warned:
+            _warned.add(str(path))
+            reason = error.strerror or type(error).__name__
+            print(
+                f"spherejax: warning: the cache folder {path} cannot be used ({reason}); "
+                "running without it, so every process compiles afresh.",
+                file=sys.stderr,
+            )
+        return False
+
+
+def _date_unbounded_entries(path: pathlib.Path) -> None:
+    """Give each entry JAX wrote without a bound (no `-atime` file beside its `-cache` file) its
+    last use, its file's time: JAX's bounded cache reads one for every entry before it writes
+    another, and would otherwise write none."""
+    for entry in path.glob("*-cache"):
+        used = entry.with_name(entry.name.removesuffix("-cache") + "-atime")
+        if not used.exists():
+            with contextlib.suppress(OSError):
+                used.write_bytes(entry.stat().st_mtime_ns.to_bytes(8, "little"))
+
+
+def use_compilation_cache(directory: str | os.PathLike | None = None) -> pathlib.Path | None:
+    """Keep every compiled function in JAX's persistent cache at `directory` (default:
+    `default_cache_dir()`), at most MAX_CACHE_BYTES of it, so that later processes load it
+    instead of compiling again, and spherejax's traces of its solves and analyses in its
+    `spherejax-traces` folder, so that they load those instead of tracing again
+    (`spherejax._caching.trace_cache`). A folder that cannot be used (unwritable, a file, a
+    full disk) is a one-line warning on stderr, and the process runs without caches.
+
+    **Returns:** the cache directory, or None where it cannot be used.
     """
     import jax
 
+    from . import trace_cache as _trace_cache
+
     path = pathlib.Path(directory) if directory is not None else default_cache_dir()
-    path.mkdir(parents=True, exist_ok=True)
+    if not usable_cache_dir(path):
+        _trace_cache.use_directory(None)
+        return None
+    _date_unbounded_entries(path)
     jax.config.update("jax_compilation_cache_dir", str(path))
+    jax.config.update("jax_compilation_cache_max_size", MAX_CACHE_BYTES)
     # Cache every entry: most of spherejax's functions compile in well under JAX's 1 s default.
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    from . import trace_cache as _trace_cache
-
     _trace_cache.use_directory(path / "spherejax-traces")
     return path
 

@@ -20,6 +20,7 @@ arrays on a device other than the first, or with a static value that nothing pin
 object of a user's class, a function that reads a module outside the libraries).
 """
 
+import contextlib
 import functools
 import hashlib
 import importlib.metadata
@@ -34,7 +35,7 @@ import equinox as eqx
 import jax
 import numpy as np
 
-from .fingerprint import LIBRARIES, _library_name, named_description
+from .fingerprint import LIBRARIES, _library_name, described
 
 _LOG = logging.getLogger(__name__)
 _SUFFIX = ".jaxexport"
@@ -45,8 +46,11 @@ one takes 0.1-1.3 MB, and a new version of spherejax or of a library names every
 directory: pathlib.Path | None = None
 """Where traces are kept; None (the default, for a library imported by a program that has not
 called `runtime.use_compilation_cache`) keeps none."""
+_MAGIC = b"spherejax trace 1\n"
+"""A kept trace's file: this, the SHA-256 of the serialised trace, then the trace."""
 _loaded: dict[str, Callable] = {}
 _refused: set[str] = set()
+_said: set[tuple[str, str]] = set()
 
 
 def use_directory(path: os.PathLike | None) -> None:
@@ -84,16 +88,23 @@ def _settings() -> str:
     return ";".join(values)
 
 
-def _structure(treedef) -> str | None:
+def _structure(treedef) -> str:
+    """The tree structure by its node types and their static data (`describe`d)."""
     data = treedef.node_data()
     if data is None:
         return "*"
     cls, aux = data
-    name, aux_text = _library_name(cls), named_description(aux)
+    name, (aux_text, reason) = _library_name(cls), described(aux)
+    if name is None:
+        raise _Unnamed(f"a node of type {cls.__module__}.{cls.__qualname__} is not a library's")
+    if aux_text is None:
+        raise _Unnamed(reason)
     children = [_structure(child) for child in treedef.children()]
-    if name is None or aux_text is None or None in children:
-        return None
     return f"{name}[{aux_text}]({','.join(children)})"
+
+
+class _Unnamed(Exception):
+    """A call whose trace cannot be named; the message is the reason."""
 
 
 def _aval(leaf) -> jax.ShapeDtypeStruct | None:
@@ -117,17 +128,18 @@ def _aval(leaf) -> jax.ShapeDtypeStruct | None:
     return jax.ShapeDtypeStruct(np.shape(leaf), jax.dtypes.canonicalize_dtype(leaf.dtype))
 
 
-def _key(fn: Callable, leaves: list, treedef) -> tuple[str | None, list]:
-    """The trace's name (a hash; None where it has none) and the avals of the array leaves
-    (None in place of each static leaf)."""
+def _key(fn: Callable, leaves: list, treedef) -> tuple[str, list]:
+    """The trace's name (a hash) and the avals of the array leaves (None in place of each
+    static leaf); `_Unnamed` with the reason where the call has no name."""
     avals = [_aval(leaf) if eqx.is_array(leaf) else None for leaf in leaves]
     if any(eqx.is_array(leaf) and aval is None for leaf, aval in zip(leaves, avals, strict=True)):
-        return None, avals
+        raise _Unnamed("an argument is a tracer (a transformation) or on another device")
     parts = [_library_name(fn), _structure(treedef), _fingerprint(), _settings()]
     for leaf, aval in zip(leaves, avals, strict=True):
-        parts.append(named_description(leaf) if aval is None else str(aval))
-    if None in parts:
-        return None, avals
+        text, reason = (str(aval), None) if aval is not None else described(leaf)
+        if text is None:
+            raise _Unnamed(reason)
+        parts.append(text)
     return hashlib.sha256("\n".join(parts).encode()).hexdigest(), avals
 
 
@@ -158,35 +170,56 @@ def _export(fn: Callable, leaves: list, treedef, avals: list):
     )
 
 
+def _read(path: pathlib.Path):
+    """The kept trace at `path`, or None where there is none; a file that fails its checksum
+    or does not load is deleted (and the caller exports the trace again)."""
+    try:
+        data = path.read_bytes()
+    except OSError:  # missing, or pruned meanwhile
+        return None
+    start = len(_MAGIC) + hashlib.sha256().digest_size
+    blob = data[start:]
+    if data[: len(_MAGIC)] != _MAGIC or hashlib.sha256(blob).digest() != data[len(_MAGIC) : start]:
+        _discard(path, "it fails its checksum")
+        return None
+    try:
+        exported = jax.export.deserialize(bytearray(blob))
+    except Exception as error:  # noqa: BLE001 - any failure to load: export it again
+        _discard(path, f"it does not load ({type(error).__name__})")
+        return None
+    with contextlib.suppress(OSError):
+        os.utime(path)  # used now: the last to be pruned
+    return exported
+
+
+def _discard(path: pathlib.Path, reason: str) -> None:
+    _LOG.debug("deleting the kept trace %s: %s", path.name, reason)
+    with contextlib.suppress(OSError):
+        path.unlink()
+
+
 def _loaded_or_exported(key: str, fn: Callable, leaves: list, treedef, avals: list):
-    """The compiled call of the kept trace `key`, exported (and kept) first if it is missing;
-    None where this trace cannot be exported (its outputs are not arrays, it holds a host
-    callback): the caller traces it as usual."""
+    """The compiled call of the kept trace `key`, exported (and kept) first if it is missing or
+    unusable; None where this trace cannot be exported (its outputs are not arrays, it holds a
+    host callback): the caller traces it as usual."""
     path = directory / f"{key}{_SUFFIX}"
     refused = path.with_suffix(".refused")
     if key in _refused or refused.exists():
         _refused.add(key)
         return None
-    exported = None
-    if path.exists():
-        try:
-            exported = jax.export.deserialize(bytearray(path.read_bytes()))
-            os.utime(path)  # used now: the last to be pruned
-        except Exception:  # a file cut short, or pruned meanwhile: export it again
-            _LOG.debug("discarding the unreadable trace %s", path)
+    exported = _read(path)
     if exported is None:
         try:
             exported = _export(fn, leaves, treedef, avals)
             blob = exported.serialize()
         except Exception as error:  # noqa: BLE001 - any failure keeps to filter_jit
-            _LOG.debug("%s is traced as usual: %s", _library_name(fn), error)
+            _say(fn, f"jax.export cannot keep it ({type(error).__name__}: {error})")
             _refused.add(key)
             _kept(refused, b"")
             return None
-        _kept(path, blob)
+        _kept(path, _MAGIC + hashlib.sha256(blob).digest() + blob)
         _prune(directory)
-        # What a later process loads: serialising drops the outputs' weak types, for one.
-        exported = jax.export.deserialize(blob)
+        exported = jax.export.deserialize(blob)  # what a later process loads
     _loaded[key] = jax.jit(_named_as(fn, exported.call))
     return _loaded[key]
 
@@ -200,6 +233,8 @@ def _kept(path: pathlib.Path, data: bytes) -> None:
         os.replace(partial, path)
     except OSError as error:
         _LOG.debug("cannot keep %s: %s", path, error)
+        with contextlib.suppress(OSError):
+            partial.unlink()
 
 
 def _prune(folder: pathlib.Path, kept_bytes: int | None = None) -> None:
@@ -217,12 +252,55 @@ def _prune(folder: pathlib.Path, kept_bytes: int | None = None) -> None:
         _LOG.debug("cannot prune %s: %s", folder, error)
 
 
+def _say(fn: Callable, reason: str) -> None:
+    """Say once, at debug level, that calls of `fn` are traced as usual, and why."""
+    if (fn.__qualname__, reason) not in _said:
+        _said.add((fn.__qualname__, reason))
+        _LOG.debug("%s is traced as usual, its trace not kept: %s", fn.__qualname__, reason)
+
+
+def _first_run(key: str, fn: Callable, leaves: list, treedef, avals: list, jitted, args):
+    """Run the kept trace `key` for the first time in this process; one that fails (a file
+    made by another build, say) is deleted, exported afresh and run; where that fails too, the
+    call is traced as usual (and raises what the function raises)."""
+    arrays = [leaf for leaf, aval in zip(leaves, avals, strict=True) if aval is not None]
+    for attempt in range(2):
+        run = _loaded_or_exported(key, fn, leaves, treedef, avals)
+        if run is None:
+            break
+        try:
+            return jax.block_until_ready(run(*arrays))
+        except Exception as error:  # noqa: BLE001 - any failure: this trace is not to be trusted
+            _loaded.pop(key, None)
+            _discard(directory / f"{key}{_SUFFIX}", f"it fails when run ({type(error).__name__})")
+            if attempt:
+                _refused.add(key)
+    return jitted(*args)
+
+
+def _strongly_typed(fn: Callable) -> Callable:
+    """`fn` whose array outputs are never weakly typed: a kept trace's are not (jax.export
+    keeps no weak types), so a call returns the same types with and without the traces."""
+
+    @functools.wraps(fn)
+    def strong(*args):
+        out = fn(*args)
+        return jax.tree.map(
+            lambda x: jax.lax.convert_element_type(x, x.dtype) if isinstance(x, jax.Array) else x,
+            out,
+        )
+
+    return strong
+
+
 def persistent_jit(fn: Callable) -> Callable:
     """`equinox.filter_jit(fn)` whose traces are kept in `directory` (see the module's text).
 
     `fn` takes positional arguments (pytrees of arrays and static values) and returns a pytree
-    of arrays made of tuples, lists and dicts; other outputs keep to filter_jit.
+    of arrays made of tuples, lists and dicts (never weakly typed); other outputs keep to
+    filter_jit.
     """
+    fn = _strongly_typed(fn)
     jitted = eqx.filter_jit(fn)
 
     @functools.wraps(fn)
@@ -230,16 +308,14 @@ def persistent_jit(fn: Callable) -> Callable:
         if directory is None:
             return jitted(*args)
         leaves, treedef = jax.tree.flatten(args)
-        key, avals = _key(fn, leaves, treedef)
-        if key is None:
-            _LOG.debug(
-                "%s is traced as usual: its arguments hold a tracer or a value nothing pins down",
-                fn.__qualname__,
-            )
+        try:
+            key, avals = _key(fn, leaves, treedef)
+        except _Unnamed as reason:
+            _say(fn, str(reason))
             return jitted(*args)
-        run = _loaded.get(key) or _loaded_or_exported(key, fn, leaves, treedef, avals)
+        run = _loaded.get(key)
         if run is None:
-            return jitted(*args)
+            return _first_run(key, fn, leaves, treedef, avals, jitted, args)
         return run(*[leaf for leaf, aval in zip(leaves, avals, strict=True) if aval is not None])
 
     call.lower = jitted.lower  # what filter_jit lowers, for a look at its module

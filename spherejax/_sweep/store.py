@@ -145,6 +145,22 @@ class StoreMismatchError(ValueError):
         self.differ = differ
 
 
+class NotResumableError(ValueError):
+    """A store that cannot be resumed: a value of its sweep or of this one has no exact
+    description, so the store cannot tell the two sweeps apart."""
+
+
+def _check_resumable(path: Path, stored: dict, manifest: dict) -> None:
+    """Raise `NotResumableError` where the stored sweep or this one is not resumable."""
+    for sweep, reason in (("stored", stored.get("not_resumable")),
+                          ("new", manifest.get("not_resumable"))):  # fmt: skip
+        if reason is not None:
+            raise NotResumableError(
+                f"the store {path} cannot resume: in the {sweep} sweep, {reason}, so the "
+                "store could not tell it from another sweep; pass resume=False to run it afresh."
+            )
+
+
 class SweepStore:
     """A sweep's zarr group: created atomically, checked against its manifest, written by chunk."""
 
@@ -165,14 +181,16 @@ class SweepStore:
     def open(cls, path, manifest: dict, y0s, params, ts, *, resume: bool) -> "SweepStore":
         """Resume the store at `path` if it holds this sweep, else create it from scratch.
 
-        A store holding other inputs is refused unless `resume=False`; a directory that is not
-        a sweep store is never overwritten.
+        A store holding other inputs is refused unless `resume=False`, and so is one whose
+        manifest (or `manifest`) says `not_resumable`: a value of its sweep has no exact
+        description (`fingerprint`); a directory that is not a sweep store is never overwritten.
         """
         path = Path(path)
         if path.exists() and any(path.iterdir()):
             store = cls.existing(path)
             stored = dict(store.group.attrs[MANIFEST_KEY])
             if resume:
+                _check_resumable(path, stored, manifest)
                 if stored.get("inputs_sha256") != manifest["inputs_sha256"]:
                     differ = ", ".join(sorted(k for k in manifest if stored.get(k) != manifest[k]))
                     raise StoreMismatchError(

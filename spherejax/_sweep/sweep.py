@@ -242,9 +242,7 @@ def sweep(
         names = list(model.state_names)
         units = [model.observables[name][0] for name in names]
         manifest |= dict(state_names=names, state_units=units, summaries=model.summary_units())
-        manifest["inputs_sha256"] = fingerprint(
-            model, y0s, params, settings, resume=resume, events=events
-        )
+        manifest |= fingerprint(model, y0s, params, settings, events=events)
         if rank == 0:
             writer = SweepStore.open(store, manifest, y0s, params, ts, resume=resume)
         if processes > 1:
