@@ -2,6 +2,7 @@
 instead of tracing it, and gets the same bits; a trace is named only by what fixes it, a user's
 function by what it computes."""
 
+import hashlib
 import os
 import subprocess
 import sys
@@ -20,6 +21,7 @@ from spherejax._solve import kernel as _solve
 
 def named_description(value):
     return described(value)[0]
+
 
 # Prints a solve's end and a two-device sweep's to the last bit, and the functions it exported
 # (traced and kept): with the traces kept in argv[1], or (argv[2] == "off") with the compiled
@@ -211,3 +213,67 @@ def test_a_static_module_is_named_by_its_arrays_values_not_by_what_it_prints():
     assert repr(one) == repr(two)  # equinox prints f64[] for each
     assert named_description(one) != named_description(two)
     assert named_description(one) == named_description(sj.PowerSurface(a=1.0, h=0.0, n=2.0))
+
+
+def test_editing_a_source_file_in_a_subfolder_names_every_trace_anew(tmp_path, monkeypatch):
+    import shutil
+
+    package = tmp_path / "spherejax"
+    shutil.copytree(os.path.dirname(sj.__file__), package)
+    case = sj.cases.special_case(6)
+    args = (case.model, {}, jnp.asarray([case.y0]))
+    monkeypatch.setattr(_trace_cache, "_fingerprint", lambda: _trace_cache.source_digest(package))
+    before = _key(_solve.initial_statuses, *args)
+    edited = package / "_solve" / "kernel.py"
+    edited.write_text(edited.read_text() + "\n# an edit\n")
+    assert _key(_solve.initial_statuses, *args) != before  # the old trace is not used
+
+
+def _kept_initial_statuses(tmp_path, monkeypatch):
+    monkeypatch.setattr(_trace_cache, "directory", tmp_path)
+    monkeypatch.setattr(_trace_cache, "_loaded", {})
+    monkeypatch.setattr(_trace_cache, "_refused", set())
+    case = sj.cases.special_case(6)
+    batch = jnp.asarray([case.y0])
+    expected = jax.tree.map(np.asarray, _solve.initial_statuses(case.model, {}, batch))
+    return case.model, batch, expected
+
+
+def _assert_checksummed(path):
+    data = path.read_bytes()
+    head = len(_trace_cache._MAGIC)
+    assert hashlib.sha256(data[head + 32 :]).digest() == data[head : head + 32]
+
+
+def test_a_kept_trace_with_flipped_bytes_is_deleted_and_exported_again(tmp_path, monkeypatch):
+    model, batch, expected = _kept_initial_statuses(tmp_path, monkeypatch)
+    (kept,) = tmp_path.glob("*.jaxexport")
+    _assert_checksummed(kept)
+    original = kept.read_bytes()
+    for where in (len(original) // 2, len(original) - 1, len(_trace_cache._MAGIC)):
+        data = bytearray(original)
+        data[where] ^= 0x55  # the middle of the module, its end, the checksum itself
+        kept.write_bytes(bytes(data))
+        _trace_cache._loaded.clear()
+        again = _solve.initial_statuses(model, {}, batch)
+        jax.tree.map(np.testing.assert_array_equal, again, expected)
+        _assert_checksummed(kept)
+
+
+def test_a_kept_trace_that_fails_when_first_run_is_exported_again(tmp_path, monkeypatch):
+    model, one, _ = _kept_initial_statuses(tmp_path, monkeypatch)
+    (kept,) = tmp_path.glob("*.jaxexport")
+    two = jnp.stack([one[0], one[0] * 1.1])
+    key = _key(_solve.initial_statuses, model, {}, two)
+    wrong = tmp_path / f"{key}.jaxexport"
+    wrong.write_bytes(kept.read_bytes())  # a sound trace of another shape: fails when run
+    _trace_cache._loaded.clear()
+    got = _solve.initial_statuses(model, {}, two)
+    _trace_cache.use_directory(None)
+    try:
+        expected = _solve.initial_statuses(model, {}, two)
+    finally:
+        _trace_cache.use_directory(tmp_path)
+    jax.tree.map(np.testing.assert_array_equal, got, expected)
+    assert wrong.read_bytes() != kept.read_bytes()
+    _assert_checksummed(wrong)

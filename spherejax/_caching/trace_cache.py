@@ -61,16 +61,22 @@ def use_directory(path: os.PathLike | None) -> None:
         directory.mkdir(parents=True, exist_ok=True)
 
 
-@functools.cache
-def _fingerprint() -> str:
-    """Python's version, every source file of spherejax (in every folder, by its path in the
-    package) and the traced libraries' versions."""
-    digest = hashlib.sha256(f"python={platform.python_version()};".encode())
-    package = pathlib.Path(__file__).parent.parent
+def source_digest(package: pathlib.Path) -> str:
+    """A hash of every source file under `package`, in every folder, by its path there."""
+    digest = hashlib.sha256()
     for source in sorted(package.rglob("*.py")):
         name = source.relative_to(package).as_posix().encode()
         digest.update(len(name).to_bytes(4, "little") + name)
         digest.update(len(source.read_bytes()).to_bytes(8, "little") + source.read_bytes())
+    return digest.hexdigest()
+
+
+@functools.cache
+def _fingerprint() -> str:
+    """Python's version, every source file of spherejax (`source_digest`) and the traced
+    libraries' versions."""
+    digest = hashlib.sha256(f"python={platform.python_version()};".encode())
+    digest.update(source_digest(pathlib.Path(__file__).parent.parent).encode())
     for name in sorted(LIBRARIES - {"spherejax"}):
         try:
             version = importlib.metadata.version(name)
