@@ -45,6 +45,7 @@ nav:
       - Inverse design: inverse-design.md
   - Sweeps at scale: clusters.md
   - Choosing the solver: solvers.md
+  - Caches: caches.md
   - Paper audit: paper-audit.md
   - API reference: api.md
   - Notebooks:
