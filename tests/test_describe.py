@@ -154,3 +154,14 @@ def test_a_module_attribute_read_in_a_nested_function_counts():
         assert describe(outer) != before
     finally:
         del np.user_offset
+
+
+def test_a_librarys_named_tuple_by_its_type_and_items():
+    from spherejax._models.stops import Stop
+
+    fields = Stop._fields
+    first = Stop(*range(len(fields)))
+    second = Stop(*range(1, len(fields) + 1))
+    assert describe(first).startswith("spherejax._models.stops.Stop@")
+    assert describe(first) != describe(second)
+    assert described(Params(2.0))[0] is None  # a user's NamedTuple is not

@@ -6,7 +6,8 @@ A value is described exactly by what determines its behaviour, or not at all:
 - numbers by their bits, strings and bytes by their contents;
 - arrays by dtype, shape and bytes (a masked array with its mask and fill value); an array of
   Python objects is not described;
-- tuples, lists, sets and dicts (of exactly those types) by their items;
+- tuples, lists, sets and dicts (of exactly those types, or a library's NamedTuple) by their
+  items;
 - the functions and classes of LIBRARIES by qualified name and the library's version (a few that
   read files or draw random numbers are refused: what they return is not fixed by their name);
 - a library's equinox module or dataclass by its type and fields;
@@ -140,6 +141,8 @@ def describe(value, _seen: set | None = None) -> str:
     kind = type(value)
     if kind in (tuple, list):
         return f"{kind.__name__}(" + ",".join(describe(v, seen) for v in value) + ")"
+    if isinstance(value, tuple) and _library_name(kind) is not None:  # a library's NamedTuple
+        return f"{_named(kind)}(" + ",".join(describe(v, seen) for v in value) + ")"
     if kind in (set, frozenset):
         return f"{kind.__name__}(" + ",".join(sorted(describe(v, seen) for v in value)) + ")"
     if kind is dict:
