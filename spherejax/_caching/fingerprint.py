@@ -154,8 +154,9 @@ def describe(value, _seen: set | None = None) -> str:
     if kind is functools.partial:
         parts = (value.func, value.args, value.keywords)
         return "partial(" + ",".join(describe(p, seen) for p in parts) + ")"
-    if kind is types.FunctionType:
-        return _function(value, seen)
+    if kind is types.FunctionType:  # a library's, by name; a user's (or a closure), by code
+        name = _library_name(value)
+        return _named(value) if name and "<" not in name else _function(value, seen)
     if kind is types.CodeType:
         return _code(value, seen)
     if isinstance(value, type) or (callable(value) and not dataclasses.is_dataclass(value)):
