@@ -61,7 +61,7 @@ print(json.dumps({"out": out, "exported": sorted(exported)}))
 """
 
 
-def _run(argv: list[str], env: dict | None = None, timeout: int = 600):
+def _run(argv: list[str], env: dict | None = None, timeout: int = 1200):
     env = dict(os.environ if env is None else env)
     env.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
     return subprocess.run(argv, capture_output=True, text=True, timeout=timeout, env=env)

@@ -277,3 +277,18 @@ def test_a_kept_trace_that_fails_when_first_run_is_exported_again(tmp_path, monk
     jax.tree.map(np.testing.assert_array_equal, got, expected)
     assert wrong.read_bytes() != kept.read_bytes()
     _assert_checksummed(wrong)
+
+
+def test_a_call_that_cannot_be_kept_says_why_once_at_debug_level(tmp_path, monkeypatch, caplog):
+    class Profile:
+        def __call__(self, rho, p):
+            return p[0] * rho**2
+
+    monkeypatch.setattr(_trace_cache, "directory", tmp_path)
+    model = sj.RollingSphere(sj.FunctionSurface(Profile(), jnp.ones(1)), k=0.4)
+    with caplog.at_level("DEBUG", logger=_trace_cache.__name__):
+        for _ in range(2):
+            _solve.initial_statuses(model, {}, jnp.ones((1, 4)))
+    said = [r.getMessage() for r in caplog.records if "traced as usual" in r.getMessage()]
+    assert len(said) == 1 and "Profile" in said[0], said
+    assert not list(tmp_path.iterdir())

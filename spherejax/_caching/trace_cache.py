@@ -140,6 +140,8 @@ def _key(fn: Callable, leaves: list, treedef) -> tuple[str, list]:
     avals = [_aval(leaf) if eqx.is_array(leaf) else None for leaf in leaves]
     if any(eqx.is_array(leaf) and aval is None for leaf, aval in zip(leaves, avals, strict=True)):
         raise _Unnamed("an argument is a tracer (a transformation) or on another device")
+    if _library_name(fn) is None:
+        raise _Unnamed(f"{fn.__module__}.{fn.__qualname__} is not a library's function")
     parts = [_library_name(fn), _structure(treedef), _fingerprint(), _settings()]
     for leaf, aval in zip(leaves, avals, strict=True):
         text, reason = (str(aval), None) if aval is not None else described(leaf)
