@@ -16,8 +16,13 @@ names it (`fingerprint`): its code, closure, defaults and the globals it reads, 
 processes that define the same function share its trace and an edited one gets its own. A call
 keeps to filter_jit (traced as usual, nothing written) where a trace could not be named safely:
 under a transformation (a tracer among the arguments, as in `jax.grad` of `simulate`), with
-arrays on a device other than the first, or with a static value that nothing pins down (an
-object of a user's class, a function that reads a module outside the libraries).
+arrays on a device other than the first, or with a static value that `fingerprint.describe`
+refuses (an object of a user's class, a function that reads a user's module or a file); it
+says so once, at debug level, with the reason.
+
+Each kept file carries the SHA-256 of its trace, checked before loading: a trace that fails the
+check, does not load or fails on its first run is deleted, traced afresh and exported again.
+The outputs are never weakly typed (jax.export keeps no weak types), with the traces or without.
 """
 
 import contextlib
