@@ -251,7 +251,7 @@ def _function(fn: types.FunctionType, seen: set) -> str:
                 text = _within(owner, name, value, seen)
             parts.append(f"{name}={text}")
         elif f"builtins.{name}" in _IMPURE and name in vars(builtins):
-            raise UndescribableError(f"{owner} calls builtins.{name}, which is impure")
+            raise UndescribableError(f"{owner} reads builtins.{name}, which is impure")
     return "|".join(parts)
 
 
