@@ -292,3 +292,14 @@ def test_a_call_that_cannot_be_kept_says_why_once_at_debug_level(tmp_path, monke
     said = [r.getMessage() for r in caplog.records if "traced as usual" in r.getMessage()]
     assert len(said) == 1 and "Profile" in said[0], said
     assert not list(tmp_path.iterdir())
+
+
+def test_jaxs_cache_is_bounded_and_its_unbounded_entries_get_their_last_use(tmp_path):
+    from spherejax._caching import process
+
+    assert jax.config.jax_compilation_cache_max_size == process.MAX_CACHE_BYTES == 2 * 2**30
+    entry = tmp_path / "jit_f-0123-cache"
+    entry.write_bytes(b"compiled")
+    process._date_unbounded_entries(tmp_path)
+    used = tmp_path / "jit_f-0123-atime"
+    assert int.from_bytes(used.read_bytes(), "little") == entry.stat().st_mtime_ns
