@@ -52,7 +52,7 @@ MASKED = np.ma.masked_array([1.0, 2.0], mask=[False, sys.argv[3] != "1.0"])
 
 
 def bowl(rho, p):
-    return p[0] * rho**2 * np.user_scale * (1.0 + MASKED.sum())
+    return p[0] * rho**2 * np.user_scale * (2.0 + MASKED.sum())  # 5 for "1.0", 6 for "2.0"
 
 
 user = sj.RollingSphere(sj.FunctionSurface(bowl, jnp.asarray([0.5])), k=0.4)
