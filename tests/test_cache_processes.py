@@ -88,6 +88,7 @@ def test_with_and_without_kept_traces_the_same_bits_types_and_statuses(tmp_path)
     assert kept and "solve_batch" in first["exported"]
     for path in kept:  # a fault: one byte flipped in the middle of every kept trace
         _flip_middle_byte(path)
+    flipped = {path: path.read_bytes() for path in kept}
     second = _script(tmp_path, "on", "2.0")
     reference = _script(tmp_path, "off", "2.0")
     assert second["out"] == reference["out"]
@@ -98,7 +99,10 @@ def test_with_and_without_kept_traces_the_same_bits_types_and_statuses(tmp_path)
     assert second["out"]["solve.num_steps"][:2] == ["int64", False]
     assert second["out"]["solve.num_steps + int16"][0] == "int64"
     assert "solve_batch" in second["exported"]  # the damaged traces were exported again
-    for path in sorted(tmp_path.glob("*.jaxexport")):  # and each carries its checksum again
+    # Left damaged: only traces the second process never asked for (the first one's surface).
+    untouched = [path for path in kept if path.read_bytes() == flipped[path]]
+    assert len(untouched) < len(kept)
+    for path in sorted(set(tmp_path.glob("*.jaxexport")) - set(untouched)):  # checksummed
         data = path.read_bytes()
         head = data.index(b"\n") + 1
         assert hashlib.sha256(data[head + 32 :]).digest() == data[head : head + 32]
