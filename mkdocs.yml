@@ -48,6 +48,7 @@ nav:
   - Gallery: gallery.md
   - Sweeps at scale: clusters.md
   - Choosing the solver: solvers.md
+  - Caches: caches.md
   - Paper audit: paper-audit.md
   - API reference: api.md
   - Notebooks:

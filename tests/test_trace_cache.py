@@ -2,6 +2,7 @@
 instead of tracing it, and gets the same bits; a trace is named only by what fixes it, a user's
 function by what it computes."""
 
+import hashlib
 import os
 import subprocess
 import sys
@@ -14,7 +15,13 @@ from jax.sharding import Mesh
 
 import spherejax as sj
 from spherejax._caching import trace_cache as _trace_cache
+from spherejax._caching.fingerprint import described
 from spherejax._solve import kernel as _solve
+
+
+def named_description(value):
+    return described(value)[0]
+
 
 # Prints a solve's end and a two-device sweep's to the last bit, and the functions it exported
 # (traced and kept): with the traces kept in argv[1], or (argv[2] == "off") with the compiled
@@ -57,7 +64,10 @@ def test_a_later_process_loads_the_solve_and_gets_the_same_bits(tmp_path):
 
 def _key(fn, *args):
     leaves, treedef = jax.tree.flatten(args)
-    return _trace_cache._key(fn, leaves, treedef)[0]
+    try:
+        return _trace_cache._key(fn, leaves, treedef)[0]
+    except _trace_cache._Unnamed:
+        return None
 
 
 def test_a_trace_is_named_by_structure_shapes_and_static_values():
@@ -184,13 +194,11 @@ class _Unprintable:
      (sj.PowerSurface(a=1.0, h=0.0, n=2.0), True)],
 )  # fmt: skip
 def test_static_values_are_named_only_when_what_they_compute_is_pinned_down(value, named):
-    from spherejax._caching.fingerprint import named_description
 
     assert (named_description(value) is not None) == named
 
 
 def test_a_mesh_is_named_by_its_devices_and_axes():
-    from spherejax._caching.fingerprint import named_description
 
     devices = np.array(jax.devices()[:1])
     batch, other = Mesh(devices, ("batch",)), Mesh(devices, ("rows",))
@@ -200,9 +208,98 @@ def test_a_mesh_is_named_by_its_devices_and_axes():
 
 
 def test_a_static_module_is_named_by_its_arrays_values_not_by_what_it_prints():
-    from spherejax._caching.fingerprint import named_description
 
     one, two = sj.PowerSurface(a=1.0, h=0.0, n=2.0), sj.PowerSurface(a=2.0, h=0.0, n=2.0)
     assert repr(one) == repr(two)  # equinox prints f64[] for each
     assert named_description(one) != named_description(two)
     assert named_description(one) == named_description(sj.PowerSurface(a=1.0, h=0.0, n=2.0))
+
+
+def test_editing_a_source_file_in_a_subfolder_names_every_trace_anew(tmp_path, monkeypatch):
+    import shutil
+
+    package = tmp_path / "spherejax"
+    shutil.copytree(os.path.dirname(sj.__file__), package)
+    case = sj.cases.special_case(6)
+    args = (case.model, {}, jnp.asarray([case.y0]))
+    monkeypatch.setattr(_trace_cache, "_fingerprint", lambda: _trace_cache.source_digest(package))
+    before = _key(_solve.initial_statuses, *args)
+    edited = package / "_solve" / "kernel.py"
+    edited.write_text(edited.read_text() + "\n# an edit\n")
+    assert _key(_solve.initial_statuses, *args) != before  # the old trace is not used
+
+
+def _kept_initial_statuses(tmp_path, monkeypatch):
+    monkeypatch.setattr(_trace_cache, "directory", tmp_path)
+    monkeypatch.setattr(_trace_cache, "_loaded", {})
+    monkeypatch.setattr(_trace_cache, "_refused", set())
+    case = sj.cases.special_case(6)
+    batch = jnp.asarray([case.y0])
+    expected = jax.tree.map(np.asarray, _solve.initial_statuses(case.model, {}, batch))
+    return case.model, batch, expected
+
+
+def _assert_checksummed(path):
+    data = path.read_bytes()
+    head = len(_trace_cache._MAGIC)
+    assert hashlib.sha256(data[head + 32 :]).digest() == data[head : head + 32]
+
+
+def test_a_kept_trace_with_flipped_bytes_is_deleted_and_exported_again(tmp_path, monkeypatch):
+    model, batch, expected = _kept_initial_statuses(tmp_path, monkeypatch)
+    (kept,) = tmp_path.glob("*.jaxexport")
+    _assert_checksummed(kept)
+    original = kept.read_bytes()
+    for where in (len(original) // 2, len(original) - 1, len(_trace_cache._MAGIC)):
+        data = bytearray(original)
+        data[where] ^= 0x55  # the middle of the module, its end, the checksum itself
+        kept.write_bytes(bytes(data))
+        _trace_cache._loaded.clear()
+        again = _solve.initial_statuses(model, {}, batch)
+        jax.tree.map(np.testing.assert_array_equal, again, expected)
+        _assert_checksummed(kept)
+
+
+def test_a_kept_trace_that_fails_when_first_run_is_exported_again(tmp_path, monkeypatch):
+    model, one, _ = _kept_initial_statuses(tmp_path, monkeypatch)
+    (kept,) = tmp_path.glob("*.jaxexport")
+    two = jnp.stack([one[0], one[0] * 1.1])
+    key = _key(_solve.initial_statuses, model, {}, two)
+    wrong = tmp_path / f"{key}.jaxexport"
+    wrong.write_bytes(kept.read_bytes())  # a sound trace of another shape: fails when run
+    _trace_cache._loaded.clear()
+    got = _solve.initial_statuses(model, {}, two)
+    _trace_cache.use_directory(None)
+    try:
+        expected = _solve.initial_statuses(model, {}, two)
+    finally:
+        _trace_cache.use_directory(tmp_path)
+    jax.tree.map(np.testing.assert_array_equal, got, expected)
+    assert wrong.read_bytes() != kept.read_bytes()
+    _assert_checksummed(wrong)
+
+
+def test_a_call_that_cannot_be_kept_says_why_once_at_debug_level(tmp_path, monkeypatch, caplog):
+    class Profile:
+        def __call__(self, rho, p):
+            return p[0] * rho**2
+
+    monkeypatch.setattr(_trace_cache, "directory", tmp_path)
+    model = sj.RollingSphere(sj.FunctionSurface(Profile(), jnp.ones(1)), k=0.4)
+    with caplog.at_level("DEBUG", logger=_trace_cache.__name__):
+        for _ in range(2):
+            _solve.initial_statuses(model, {}, jnp.ones((1, 4)))
+    said = [r.getMessage() for r in caplog.records if "traced as usual" in r.getMessage()]
+    assert len(said) == 1 and "Profile" in said[0], said
+    assert not list(tmp_path.iterdir())
+
+
+def test_jaxs_cache_is_bounded_and_its_unbounded_entries_get_their_last_use(tmp_path):
+    from spherejax._caching import process
+
+    assert jax.config.jax_compilation_cache_max_size == process.MAX_CACHE_BYTES == 2 * 2**30
+    entry = tmp_path / "jit_f-0123-cache"
+    entry.write_bytes(b"compiled")
+    process._date_unbounded_entries(tmp_path)
+    used = tmp_path / "jit_f-0123-atime"
+    assert int.from_bytes(used.read_bytes(), "little") == entry.stat().st_mtime_ns

@@ -167,7 +167,7 @@ def sweep(
     ts = np.asarray(solve_args[0])
     writer = None
     if store is not None:
-        manifest = _manifest(model, y0s, params, settings, events, resume)
+        manifest = _manifest(model, y0s, params, settings, events)
         writer = _open_store(store, manifest, y0s, params, ts, resume)
     elif jax.process_count() > 1:
         raise ValueError("a sweep over several processes needs a store to gather its rows in.")
@@ -205,14 +205,12 @@ def _check_options(events, chunk_size, num_points, t0, t1, store, lazy, client) 
         )
 
 
-def _manifest(model, y0s, params, settings, events, resume) -> dict:
+def _manifest(model, y0s, params, settings, events) -> dict:
     """What a store records of its sweep, with the hash of every input that a resumed sweep
     must share."""
     manifest = dict(settings, size=len(y0s), params=sorted(params), model=eqx.tree_pformat(model))
     manifest |= _described(model)
-    manifest["inputs_sha256"] = fingerprint(
-        model, y0s, params, settings, resume=resume, events=events
-    )
+    manifest |= fingerprint(model, y0s, params, settings, events=events)
     return manifest
 
 
