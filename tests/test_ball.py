@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import spherejax as sj
-from spherejax._fit import fits
+from spherejax._fit import orbit_fits
 
 K, G = 0.4, 1.0
 
@@ -62,7 +62,7 @@ def test_revolution_follows_the_polar_model():
             traj.angular_momentum, reference.angular_momentum, rtol=1e-8, atol=1e-12
         )
         # The polar view of a ball's samples (what fit_to_orbit compares) is the polar state.
-        rho, rhodot, phi, phidot = fits._polar_samples(traj)
+        rho, rhodot, phi, phidot = orbit_fits._polar_samples(traj)
         np.testing.assert_allclose(rho, reference.rho, atol=1e-8 * scale)
         np.testing.assert_allclose(rhodot, reference.rhodot, atol=1e-7, rtol=1e-7)
         np.testing.assert_allclose(np.cos(phi), np.cos(reference.phi), atol=1e-7)

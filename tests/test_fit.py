@@ -9,7 +9,7 @@ import pytest
 
 import spherejax as sj
 from spherejax._core.types import STATE_NAMES
-from spherejax._fit import fits
+from spherejax._fit import orbit_fits, trajectory_fit
 from spherejax._fit.optimise import Parametrisation, levenberg_marquardt
 
 TARGET = sj.kepler.KeplerOrbit(10.0, 0.3, 1.0)
@@ -55,7 +55,7 @@ def test_orbit_loss_gradients_match_finite_differences():
     setup = Parametrisation.build(
         WRONG_WELL, TARGET.periapsis_state(), ("surface.a", "surface.n"), ("phidot",)
     )
-    residuals = fits._orbit_residuals(setup, target, revolutions=0.5, num_points=30)
+    residuals = orbit_fits._orbit_residuals(setup, target, revolutions=0.5, num_points=30)
     forward = _loss(residuals, sj.fit.diffrax.ForwardMode())
     _check_gradients(_loss(residuals, None), setup.initial(), forward)
 
@@ -63,7 +63,7 @@ def test_orbit_loss_gradients_match_finite_differences():
 def test_trajectory_loss_gradients_match_finite_differences():
     _, t_obs, xy, start, y0 = _sysid_data()
     setup = Parametrisation.build(start, y0, ("surface.a", "drag.coeffs", "k"), ("rho", "phi"))
-    positions = fits._position_residuals(jnp.asarray(t_obs[:25]), jnp.asarray(xy[:25]))
+    positions = trajectory_fit._position_residuals(jnp.asarray(t_obs[:25]), jnp.asarray(xy[:25]))
     u = {key: jnp.squeeze(value) for key, value in setup.initial().items()}
     shapes = {key: jnp.shape(value) for key, value in setup.initial().items()}
 
@@ -80,7 +80,7 @@ def test_precession_loss_gradients_match_finite_differences():
     )
     model = sj.RollingSphere(surface, k=0.4, g=1.0)
     setup = Parametrisation.build(model, jnp.asarray([2.0, 0.0, 0.0, 1.0]), ("surface.params",), ())
-    residuals = fits._precession_residuals(setup, (2.0, 6.0), 16)(None)
+    residuals = orbit_fits._precession_residuals(setup, (2.0, 6.0), 16)(None)
     u0 = setup.initial()["surface.params"]
 
     def loss(u):

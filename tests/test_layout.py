@@ -111,3 +111,18 @@ def test_the_sweep_store_does_not_depend_on_orbit_analysis():
     assert not [p for p in closure if "_analysis" in p.parts]
     outcome = import_closure(PACKAGE / "_sweep" / "result.py")
     assert [p for p in outcome if "_analysis" in p.parts]  # the checker sees the dependency
+
+
+def test_docs_architecture_lists_every_folder_and_what_it_may_import():
+    """docs/architecture.md's table names each folder's dependencies, each from a lower row."""
+    text = (PACKAGE.parent / "docs" / "architecture.md").read_text()
+    rows = [line.split("|")[1:3] for line in text.splitlines() if line.startswith("| `_")]
+    order = [folder.strip().strip("`/") for folder, _ in rows]
+    graph = folder_graph()
+    assert set(order) == set(graph) | {"_caching", "_core"}
+    for folder, allowed in rows:
+        folder = folder.strip().strip("`/")
+        below = order[order.index(folder) + 1 :]
+        if "everything below" not in allowed:
+            below = [name for name in below if f"`{name}`" in allowed]
+        assert graph.get(folder, set()) - {folder} <= set(below), folder

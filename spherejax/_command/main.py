@@ -247,7 +247,8 @@ def _fit(args) -> int:
     import numpy as np
 
     from .._analysis import kepler
-    from .._fit import fits as fit
+    from .._fit.orbit_fits import fit_to_orbit
+    from .._fit.trajectory_fit import fit_trajectory
     from .._plot import figures as plot
     from . import config as _config
 
@@ -264,13 +265,13 @@ def _fit(args) -> int:
             if "target" not in settings:
                 raise ConfigError(f"{args.config}: an orbit fit needs [fit.target]")
             target = kepler.KeplerOrbit(**settings["target"])
-            result = fit.fit_to_orbit(model, y0, target, progress=not args.no_progress, **options)
+            result = fit_to_orbit(model, y0, target, progress=not args.no_progress, **options)
         else:
             if "data" not in settings:
                 raise ConfigError(f"{args.config}: a trajectory fit needs fit.data")
             data = _config.load_observations(config, settings["data"])
             t_obs, xy_obs = data[:, 0], data[:, 1:]
-            result = fit.fit_trajectory(
+            result = fit_trajectory(
                 model, y0, t_obs, xy_obs, progress=not args.no_progress, **options
             )
     if plot_path is not None:

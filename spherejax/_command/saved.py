@@ -12,7 +12,7 @@ def saved_model(args):
     """The model (and y0) of `--model FILE`: a saved model, or a saved fit's model and y0."""
     import numpy as np
 
-    from .._fit.fits import FitResult
+    from .._fit.result import FitResult
     from .._models.abstract import AbstractModel
     from .._persist.archive import load
 

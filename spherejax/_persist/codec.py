@@ -21,7 +21,7 @@ import numpy as np
 
 from .._caching.fingerprint import named_description
 from .._core.status import Status
-from .._fit.fits import FitResult
+from .._fit.result import FitResult
 from .._fit.verdict import FitVerdict
 from .._models.ball import RollingBall
 from .._models.drag import PowerSeriesDrag
