@@ -47,11 +47,9 @@ TRAJECTORY_FIGURES = {
     "trajectory_3d": lambda traj: plot.trajectory_3d(traj, resolution=30),
     "coordinates": plot.coordinates,
     "energies": plot.energies,
+    "normal_force": plot.normal_force,
 }
 """The figures of one trajectory, drawn for every model kind."""
-POLAR_ONLY = {"normal_force": plot.normal_force}
-"""Figures drawn for the polar model only: `normal_force` also draws the paper's eq. (61), which
-a ball on a height field does not have."""
 
 
 def _save(fig, name: str) -> pathlib.Path:
@@ -72,10 +70,9 @@ def test_every_figure_of_every_model_kind(kind, written):
     model, y0, t1 = _models()[kind]
     traj = sj.simulate(model, jnp.asarray(y0), t1, num_points=401)
     assert int(traj.status) == sj.Status.SUCCESS, traj.message
-    figures = TRAJECTORY_FIGURES | (POLAR_ONLY if kind == "polar" else {})
-    for figure, draw in figures.items():
+    for figure, draw in TRAJECTORY_FIGURES.items():
         written.add(_save(draw(traj), f"{kind}_{figure}").name)
-    if kind == "polar":
+    if model.polar and not model.has_spin:  # the effective potential needs a conserved L_z
         written.add(_save(plot.effective_potential(model, y0), f"{kind}_effective_potential").name)
     if kind == "rotating_saddle":  # the moving surface, animated over its whole run
         path = GALLERY / f"{kind}_animation.gif"
