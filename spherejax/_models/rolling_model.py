@@ -1,7 +1,8 @@
 """AbstractRollingModel: what the rolling models share, declared once.
 
 A rolling model's centre is a function c(q) of two generalized coordinates q (and of a moving
-surface's angle, a driven coordinate last), with state (q0, q0dot, q1, q1dot[, spin][, angle]).
+surface's angle, a driven coordinate last), with state (q0, q0dot, q1, q1dot), then the spin and
+the angle where the model has them.
 The mechanics in `rolling` are written against the nine members declared here: `rolling`,
 `radius`, `coordinates`, `centre`, `normal`, `centre_height`, `speed_squared`, `normal_parts`
 and `surface_motion`. The observables that follow from them (speed, energies, contact forces)

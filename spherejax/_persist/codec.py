@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._caching.fingerprint import named_description
+from .._caching.fingerprint import described
 from .._core.status import Status
 from .._fit.result import FitResult
 from .._fit.verdict import FitVerdict
@@ -46,11 +46,11 @@ ENUMS: dict[str, type[enum.Enum]] = {cls.__name__: cls for cls in (Status, FitVe
 
 def fingerprint(fn: Callable, path: str) -> str:
     """A digest of what `fn` computes (its code, closure and the globals it reads)."""
-    description = named_description(fn)
+    description, reason = described(fn)
     if description is None:
         raise ValueError(
-            f"{path} ({_name(fn)}) cannot be fingerprinted: it reads a value that is not a "
-            "library's (a user's object or module), so a loaded file could not check it."
+            f"{path} ({_name(fn)}) cannot be fingerprinted ({reason}), so a loaded file could "
+            "not check it."
         )
     return hashlib.sha256(description.encode()).hexdigest()
 
