@@ -1,5 +1,7 @@
 """Inverse design: gradients against finite differences, recovery from synthetic data, reports."""
 
+import re
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -152,7 +154,15 @@ def test_step_limit_is_reported():
     steep = sj.RollingSphere(sj.PowerSurface(-0.05, 0.0, -1.0), k=0.0, g=1.0)
     result = sj.fit.fit_to_orbit(steep, TARGET.periapsis_state(), TARGET, steps=2, **ONE_REVOLUTION)
     assert not result.converged and result.message.startswith("no convergence within 2 steps")
-    assert result.verdict is sj.fit.FitVerdict.BUDGET and "final loss" in result.message
+    assert result.verdict is sj.fit.FitVerdict.BUDGET
+    # The whole sentence: the budget's, then the statistics the verdict adds.
+    budget = (
+        r"(: the loss was still falling, by \S+ \(relative\) over the last \d+; allow more steps)?"
+    )
+    stats = r"; final loss \S+, sigma-hat \S+"
+    change = r"(, largest relative parameter change over the last \d+ steps \S+ \(\S+\))?"
+    pattern = "no convergence within 2 steps" + budget + stats + change
+    assert re.fullmatch(pattern, result.message), result.message
     assert np.isfinite(result.loss) and np.all(np.isfinite(result.y0))
 
 
