@@ -307,7 +307,7 @@ def test_analysis_refuses_dissipative_models_and_invalid_states():
 def test_the_compiled_analysis_holds_no_host_callback():
     """A concrete y0 is checked before the analysis compiles, so that its compiled functions hold
     no host callback (JAX's persistent cache keeps none that do); under the caller's jit the
-    check is part of the computation."""
+    check is part of the computation: an invalid y0 gives NaN, with no callback either."""
     six = sj.cases.special_case(6)
     y0 = jnp.asarray(six.y0)
     compiled = (
@@ -318,5 +318,7 @@ def test_the_compiled_analysis_holds_no_host_callback():
     )
     for function, args in compiled:
         assert "callback" not in function.lower(*args).as_text()
-    traced = jax.jit(lambda y: analysis.turning_points(six.model, y)).lower(y0).as_text()
-    assert "callback" in traced
+    under_jit = jax.jit(lambda y: analysis.turning_points(six.model, y))
+    assert "callback" not in under_jit.lower(y0).as_text()
+    assert np.all(np.isnan(under_jit(y0.at[0].set(-1.0))))  # rho < 0: not a state
+    assert np.array_equal(under_jit(y0), analysis.turning_points(six.model, six.y0), equal_nan=True)
