@@ -28,7 +28,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import spherejax as sj  # noqa: E402
-from spherejax import fit  # noqa: E402
+from spherejax._fit import trajectory_fit  # noqa: E402
 
 PATHS = ("surface.a", "surface.h", "surface.n", "k", "g", "m", "drag.coeffs")
 
@@ -52,7 +52,7 @@ def main() -> None:
     t_obs = jnp.linspace(0.0, 30.0, 200)
     truth = sj.simulate(case.model, case.y0, 30.0, ts=t_obs)
     observed = jnp.stack([truth.x, truth.y], axis=-1) + 1e-4
-    positions = fit._position_residuals(t_obs, observed)
+    positions = trajectory_fit._position_residuals(t_obs, observed)
     assert set(PATHS) <= set(sj.parameter_paths(case.model))
     theta = jnp.concatenate([jnp.ravel(sj.get_parameter(case.model, p)) for p in PATHS] + [case.y0])
 

@@ -2,6 +2,7 @@
 
 import re
 
+import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -58,7 +59,7 @@ def test_orbit_loss_gradients_match_finite_differences():
         WRONG_WELL, TARGET.periapsis_state(), ("surface.a", "surface.n"), ("phidot",)
     )
     residuals = orbit_fits._orbit_residuals(setup, target, revolutions=0.5, num_points=30)
-    forward = _loss(residuals, sj.fit.diffrax.ForwardMode())
+    forward = _loss(residuals, diffrax.ForwardMode())
     _check_gradients(_loss(residuals, None), setup.initial(), forward)
 
 

@@ -50,13 +50,14 @@ BALL_OBSERVABLES = {
 """Every sampled quantity of a rubber RollingBall's Trajectory: name -> (units, description);
 the marble adds its spin, a turning surface the Jacobi integral."""
 JACOBI_OBSERVABLE = {
+    "surface_angle": ("rad", "the angle the surface has turned by (the state's last component)"),
     "jacobi_integral": (
         "J",
         "the co-rotating frame's energy m (1 + k) |w|^2 / 2 + m k s_rel^2 / 2 + m g z "
         "- m omega^2 (x^2 + y^2) / 2, conserved without dissipation",
     )
 }
-"""The observable a ball on a `Rotating` surface adds."""
+"""The observables a ball on a `Rotating` surface adds: its driven angle and the Jacobi integral."""
 
 
 class RollingBall(AbstractRollingModel):
