@@ -9,47 +9,67 @@ The names below are imported when first used (PEP 562), so that `import sphereja
 JAX nor equinox and `spherejax.runtime.start()` can set up the process before they load.
 """
 
+import ast
 import importlib
+import pathlib
 from importlib import metadata as _metadata
+from typing import TYPE_CHECKING
 
-_SUBMODULES = ("analysis", "cases", "fit", "kepler", "runtime")
-"""The public faces that are modules of this package."""
+if TYPE_CHECKING:  # what static tools (type checkers, the docs' griffe) see; read by _lazy_names
+    from . import analysis as analysis
+    from . import cases as cases
+    from . import fit as fit
+    from . import kepler as kepler
+    from . import runtime as runtime
+    from ._core.status import Status as Status
+    from ._models.abstract import AbstractModel as AbstractModel
+    from ._models.ball import RollingBall as RollingBall
+    from ._models.drag import AbstractDrag as AbstractDrag
+    from ._models.drag import PowerSeriesDrag as PowerSeriesDrag
+    from ._models.params import get_parameter as get_parameter
+    from ._models.params import parameter_paths as parameter_paths
+    from ._models.params import with_parameters as with_parameters
+    from ._models.polar import RollingSphere as RollingSphere
+    from ._models.stops import Event as Event
+    from ._persist.archive import load as load
+    from ._persist.archive import save as save
+    from ._solve.kernel import SolveOptions as SolveOptions
+    from ._solve.simulate import SimulationError as SimulationError
+    from ._solve.simulate import simulate as simulate
+    from ._solve.simulate import simulate_to_end as simulate_to_end
+    from ._solve.trajectory import Trajectory as Trajectory
+    from ._surfaces.grid import GridSurface as GridSurface
+    from ._surfaces.height_field import AbstractHeightField as AbstractHeightField
+    from ._surfaces.height_field import HeightField as HeightField
+    from ._surfaces.height_field import Paraboloid as Paraboloid
+    from ._surfaces.height_field import Revolution as Revolution
+    from ._surfaces.profiles import AbstractSurface as AbstractSurface
+    from ._surfaces.profiles import FunctionSurface as FunctionSurface
+    from ._surfaces.profiles import PowerSumSurface as PowerSumSurface
+    from ._surfaces.profiles import PowerSurface as PowerSurface
+    from ._surfaces.profiles import guarded_power as guarded_power
+    from ._surfaces.rotating import Rotating as Rotating
+    from ._sweep.config import SweepConfig as SweepConfig
+    from ._sweep.result import SweepResult as SweepResult
+    from ._sweep.sweep import sweep as sweep
+    from ._sweep.sweep import sweep_grid as sweep_grid
 
-_NAMES = {
-    "AbstractDrag": "._models.drag",
-    "AbstractHeightField": "._surfaces.height_field",
-    "AbstractModel": "._models.abstract",
-    "AbstractSurface": "._surfaces.profiles",
-    "Event": "._models.stops",
-    "FunctionSurface": "._surfaces.profiles",
-    "GridSurface": "._surfaces.grid",
-    "HeightField": "._surfaces.height_field",
-    "Paraboloid": "._surfaces.height_field",
-    "PowerSeriesDrag": "._models.drag",
-    "PowerSumSurface": "._surfaces.profiles",
-    "PowerSurface": "._surfaces.profiles",
-    "Revolution": "._surfaces.height_field",
-    "Rotating": "._surfaces.rotating",
-    "RollingBall": "._models.ball",
-    "RollingSphere": "._models.polar",
-    "SimulationError": "._solve.simulate",
-    "SolveOptions": "._solve.kernel",
-    "Status": "._core.status",
-    "SweepResult": "._sweep.result",
-    "Trajectory": "._solve.trajectory",
-    "get_parameter": "._models.params",
-    "guarded_power": "._surfaces.profiles",
-    "parameter_paths": "._models.params",
-    "simulate": "._solve.simulate",
-    "simulate_to_end": "._solve.simulate",
-    "sweep": "._sweep.sweep",
-    "sweep_grid": "._sweep.sweep",
-    "with_parameters": "._models.params",
-    "save": "._persist.archive",
-    "load": "._persist.archive",
-    "SweepConfig": "._sweep.config",
-}
-"""Each public name that is not a module, and the module that defines it."""
+
+def _lazy_names() -> dict[str, str]:
+    """Each public name of the `TYPE_CHECKING` block above and the module that defines it
+    ("." for the public faces that are this package's modules), read from this file, so that
+    the names are written once (as `lazy_loader.attach_stub` reads a stub)."""
+    tree = ast.parse(pathlib.Path(__file__).read_text())
+    block = next(node for node in tree.body if isinstance(node, ast.If))
+    return {
+        alias.asname: "." * node.level + (node.module or "")
+        for node in block.body
+        for alias in node.names
+    }
+
+
+_NAMES = _lazy_names()
+"""Each public name, and the module that defines it ("." for a submodule of this package)."""
 
 __version__ = _metadata.version("spherejax")
 
@@ -96,12 +116,12 @@ __all__ = [
 
 def __getattr__(name: str):
     """Import a public name on first use, and keep it in the package's namespace."""
-    if name in _SUBMODULES:
-        value = importlib.import_module(f".{name}", __name__)
-    elif name in _NAMES:
-        value = getattr(importlib.import_module(_NAMES[name], __name__), name)
-    else:
+    if name not in _NAMES:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    if _NAMES[name] == ".":
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        value = getattr(importlib.import_module(_NAMES[name], __name__), name)
     globals()[name] = value
     return value
 
