@@ -14,6 +14,7 @@ from figure_checks import assert_readable
 import spherejax as sj
 from spherejax import plot
 
+pytestmark = pytest.mark.xdist_group("gallery")  # one worker draws them all, then checks the page
 GALLERY = pathlib.Path(__file__).parents[1] / "docs" / "gallery"
 PAGE = GALLERY.parent / "gallery.md"
 BOWL = sj.HeightField(lambda x, y, p: 0.3 * x**2 + 0.15 * y**2 + 0.05 * x * y)
