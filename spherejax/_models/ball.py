@@ -55,7 +55,7 @@ JACOBI_OBSERVABLE = {
         "J",
         "the co-rotating frame's energy m (1 + k) |w|^2 / 2 + m k s_rel^2 / 2 + m g z "
         "- m omega^2 (x^2 + y^2) / 2, conserved without dissipation",
-    )
+    ),
 }
 """The observables a ball on a `Rotating` surface adds: its driven angle and the Jacobi integral."""
 
