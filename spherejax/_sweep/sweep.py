@@ -183,7 +183,7 @@ def sweep(
             run_on_cluster(client, path, model, y0s, params, settings, events, chunks, bar)
             fields = None
         else:
-            fields = _run_here(model, y0s, params, solve_args, chunks, writer, bar)
+            fields = _run_here(model, y0s, params, solve_args, chunks, chunk, writer, bar)
     if jax.process_count() > 1:
         multihost_utils.sync_global_devices("spherejax sweep written")
     if writer is not None:
@@ -248,13 +248,13 @@ def _progress_bar(chunks, progress: bool) -> tqdm:
     )  # fmt: skip
 
 
-def _run_here(model, y0s, params, solve_args, chunks, writer, bar) -> dict | None:
-    """Solve `chunks` on this process's devices, into the store's `writer` or, without one,
-    into fields in memory (returned)."""
+def _run_here(model, y0s, params, solve_args, chunks, chunk, writer, bar) -> dict | None:
+    """Solve `chunks` on this process's devices, each padded to the rows of a whole `chunk`
+    (one compiled solve, whichever chunks are pending), into the store's `writer` or, without
+    one, into fields in memory (returned)."""
     devices = np.array(jax.local_devices())
     sharding = NamedSharding(Mesh(devices, ("batch",)), PartitionSpec("batch"))
     size, trajectories = len(y0s), solve_args[4]
-    chunk = chunks[0][1].stop - chunks[0][1].start if chunks else 1
     padded = padded_rows(size, chunk, devices.size)
     fields = None if writer else _empty_fields(model, size, np.asarray(solve_args[0]), trajectories)
     for i, rows in chunks:
