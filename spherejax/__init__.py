@@ -21,9 +21,12 @@ if TYPE_CHECKING:  # what static tools (type checkers, the docs' griffe) see; re
     from . import fit as fit
     from . import kepler as kepler
     from . import runtime as runtime
+    from ._core.modes import ContactEvent as ContactEvent
+    from ._core.modes import Mode as Mode
     from ._core.status import Status as Status
     from ._models.abstract import AbstractModel as AbstractModel
     from ._models.ball import RollingBall as RollingBall
+    from ._models.contact import ContactBall as ContactBall
     from ._models.drag import AbstractDrag as AbstractDrag
     from ._models.drag import PowerSeriesDrag as PowerSeriesDrag
     from ._models.params import get_parameter as get_parameter
@@ -78,10 +81,13 @@ __all__ = [
     "AbstractHeightField",
     "AbstractModel",
     "AbstractSurface",
+    "ContactBall",
+    "ContactEvent",
     "Event",
     "FunctionSurface",
     "GridSurface",
     "HeightField",
+    "Mode",
     "Paraboloid",
     "PowerSeriesDrag",
     "PowerSumSurface",

@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 import spherejax as sj
 from spherejax._caching import trace_cache
 from spherejax._caching.fingerprint import UndescribableError, describe, described, fingerprint
-from spherejax._solve import kernel
+from spherejax._solve import batch as kernel
 
 Params = collections.namedtuple("Params", "depth")
 

@@ -63,6 +63,7 @@ def test_status_values_are_fixed():
         INVALID_INPUT=7,
         EVENT_NOT_LOCATED=8,
         BALL_DOES_NOT_FIT=9,
+        MAX_EVENTS=10,
     )
     assert {s.name: int(s) for s in Status} == expected
     assert all(s.message for s in Status)

@@ -16,7 +16,7 @@ from jax.sharding import Mesh
 import spherejax as sj
 from spherejax._caching import trace_cache as _trace_cache
 from spherejax._caching.fingerprint import described
-from spherejax._solve import kernel as _solve
+from spherejax._solve import batch as _solve
 
 
 def named_description(value):

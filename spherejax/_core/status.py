@@ -16,6 +16,7 @@ class Status(enum.IntEnum):
     INVALID_INPUT = 7
     EVENT_NOT_LOCATED = 8
     BALL_DOES_NOT_FIT = 9
+    MAX_EVENTS = 10
 
     @property
     def message(self) -> str:
@@ -57,6 +58,11 @@ _MESSAGES = {
         "concave part, so it would touch at two points and single-contact rolling no longer "
         "applies after t_end. Use a smaller radius or a gentler surface."
     ),
+    Status.MAX_EVENTS: (
+        "The ball had max_events contact events (lift-offs, impacts, slips, grips) before t1; "
+        "t_end is the last one's time. Raise max_events, or a landing_speed that ends a series "
+        "of bounces sooner."
+    ),
 }
 
 STATUS_ATTRS = {
@@ -76,6 +82,7 @@ OUTCOME_WORDS = {
     Status.EVENT: "stopped by an event",
     Status.BALL_DOES_NOT_FIT: "no longer fits",
     Status.INVALID_INPUT: "invalid input",
+    Status.MAX_EVENTS: "ran out of contact events",
 } | {status: "solver gave up" for status in NUMERICAL_FAILURES}
 """What a stop means physically, in words, for titles and sweep summaries (SUCCESS has none:
 a row that reached t1 is bound, escaping or only "reaches t1")."""

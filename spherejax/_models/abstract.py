@@ -169,6 +169,40 @@ class AbstractModel(eqx.Module):
         """E = T + V, conserved without drag."""
         return self.kinetic_energy(y) + self.potential_energy(y)
 
+    @property
+    def max_events(self) -> int:
+        """The most transitions between contact modes a solve records: 0 for a model with one
+        mode, solved in one go; an `AbstractHybridModel` is solved one mode at a time."""
+        return 0
+
+
+class AbstractHybridModel(AbstractModel):
+    """A model with contact modes, solved one segment per mode (`_solve/segments.py`).
+
+    A segment integrates a packed state of the model's own (`start` makes one from a state,
+    `user_state` turns it back) until its first stop; the first stops of a segment's `stops()`
+    are transitions, which `transition` maps across, and the model's own `stops()` follow.
+    """
+
+    @abc.abstractmethod
+    def start(self, y: Array) -> tuple:
+        """(mode, packed state, slip direction) of a start at the state y."""
+
+    @abc.abstractmethod
+    def segment(self, mode, u: Array, anchor: Array):
+        """What the kernel integrates in `mode` from the packed state u (the members of a
+        model `SolveSetup` uses: `prepared`, `natural_scales`, `stops`, `vector_field`,
+        `length_scale`)."""
+
+    @abc.abstractmethod
+    def transition(self, u: Array, mode, anchor: Array, which) -> tuple:
+        """(mode, packed state, slip direction, recorded event code or -1) across the
+        segment's transition stop `which` at u."""
+
+    @abc.abstractmethod
+    def user_state(self, u: Array, mode) -> Array:
+        """The state, in `state_names`' order, of a packed state in `mode`."""
+
 
 def relative_energy_change(model: AbstractModel, y0: Array, states: Array) -> Array:
     """The largest |E - E0| over states (..., d), relative to T0 + |V0| at y0.

@@ -13,12 +13,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._caching.trace_cache import persistent_jit
 from .._core.checks import concrete_values
 from .._core.status import Status
 from .._core.types import Array, ArrayLike, Float, Scalar
 from .._models.abstract import AbstractModel
-from .._models.params import with_parameters
 from .._models.stops import (
     DOMAIN_EDGE_STOP,
     EDGE_TOLERANCE,
@@ -26,7 +24,6 @@ from .._models.stops import (
     FIT_TOLERANCE,
     Event,
     all_stops,
-    initial_status,
 )
 from .watch import GuardedSolver, StopWatch
 
@@ -102,7 +99,9 @@ class SolveOutput(eqx.Module):
 
     **Fields:** `samples` (T, d), the state at each sample time, NaN after `t_end`; `status`, an
     `sj.Status` code; `t_end`, the time reached; `num_steps`, the accepted steps; `y_end` (d,),
-    the state at `t_end`; `stop_index`, which stop condition ended the solve (-1 for none).
+    the state at `t_end`; `stop_index`, which stop condition ended the solve (-1 for none);
+    `record`, what a model with contact modes adds (each sample's mode and energy lost, its
+    transitions; `segments`), empty for the others.
     """
 
     samples: Array
@@ -111,6 +110,7 @@ class SolveOutput(eqx.Module):
     num_steps: Array
     y_end: Array
     stop_index: Array
+    record: dict = eqx.field(default_factory=dict)
 
     def where(self, keep: Array, other: "SolveOutput") -> "SolveOutput":
         """Each field of `self` where `keep` (one flag per element, the leading axis), else
@@ -123,7 +123,7 @@ class SolveOutput(eqx.Module):
 
 
 # A kept trace (`trace_cache`) stores its outputs' structure: this names SolveOutput there. It
-# has no static fields, so its node is rebuilt from its six children alone.
+# has no static fields, so its node is rebuilt from its seven children alone.
 jax.export.register_pytree_node_serialization(
     SolveOutput,
     serialized_name="spherejax.SolveOutput",
@@ -295,70 +295,3 @@ def solve_end(sol, at_end: int = 1):
     _, t_accepted, u_accepted = sol.solver_state
     t_event, u_event = sol.ts[at_end][0], sol.ys[at_end][0]
     return jnp.where(stopped, t_event, t_accepted), jnp.where(stopped, u_event, u_accepted)
-
-
-def _solve_one(
-    model: AbstractModel,
-    y0: Array,
-    ts: Float[Array, " T"],
-    t0: Scalar,
-    t1: Scalar,
-    options: SolveOptions,
-    events: tuple[Event, ...],
-):
-    setup = SolveSetup(model, y0, t0, t1, options, events)
-    saveat = diffrax.SaveAt(
-        subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)], solver_state=True
-    )
-    sol = setup.solve(saveat, t0, setup.u0, options.max_steps)
-    t_end, u_end = solve_end(sol)
-    return setup.finish(ts, sol.result, t_end, u_end, sol.ys[0], sol.stats["num_steps"])
-
-
-@persistent_jit
-def initial_statuses(model, params, y0s):
-    """Each element's status at t0; `params` maps paths to per-element values (see `sweep`)."""
-    return jax.vmap(lambda p, y: initial_status(with_parameters(model, p), y))(params, y0s)
-
-
-@persistent_jit
-def solve_batch(model, params, y0s, initial, initial_index, ts, t0, t1, options, events):
-    """Solve each element that may start; the others keep their initial status, stopped at t0.
-
-    With equinox's run-time checks off (`spherejax.runtime.start()`), a forward derivative
-    (`jax.jvp`, `ForwardMode`) through an event's time holds no raising linear solve: no host
-    callback, so JAX's persistent cache keeps it, and a grazing stop gives that element a
-    non-finite tangent instead of failing the whole batch.
-
-    Element i uses `model` with the parameters `params[path][i]` (none for `simulate`).
-    Elements that cannot start are replaced by one that can for the solve, so that they cost no
-    more than it and never perturb the others.
-    """
-    starts = initial == Status.SUCCESS
-    first = jnp.argmax(starts)
-    safe = jnp.where(starts[:, None], y0s, y0s[first])
-    safe_params = jax.tree.map(
-        lambda v: jnp.where(starts.reshape(-1, *(1,) * (v.ndim - 1)), v, v[first]), params
-    )
-
-    def solve(p, y):
-        m = with_parameters(model, p)
-        return _solve_one(m, y, ts, t0, t1, options, events)
-
-    return with_initial_statuses(
-        jax.vmap(solve)(safe_params, safe), initial, initial_index, y0s, ts, t0
-    )
-
-
-def with_initial_statuses(solved: SolveOutput, initial, initial_index, y0s, ts, t0) -> SolveOutput:
-    """A batch's outputs, `solved` where the element started and its initial status (stopped
-    at t0) where it did not."""
-    starts = initial == Status.SUCCESS
-    # A stop at t0 keeps the sample at t0 (a lift-off there is physics); invalid input keeps none.
-    kept = (ts <= t0)[None, :, None] & (initial != Status.INVALID_INPUT)[:, None, None]
-    at_start = jnp.where(kept, y0s[:, None, :], jnp.nan)
-    unstarted = SolveOutput(
-        at_start, initial, jnp.broadcast_to(t0, starts.shape), jnp.zeros_like(solved.num_steps),
-        y0s, initial_index,
-    )  # fmt: skip
-    return solved.where(starts, unstarted)

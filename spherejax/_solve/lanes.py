@@ -68,7 +68,7 @@ def _placeholders(rows: int, points: int, dim: int) -> SolveOutput:
 def solve_lanes(model, params, y0s, starts, ts, t0, t1, options, events, lanes: int):
     """Solve the rows of `y0s` (with `params[path][row]`) where `starts`, `lanes` at a time.
 
-    **Returns:** a `SolveOutput` for every row, as a vmapped `kernel.solve_batch` gives them;
+    **Returns:** a `SolveOutput` for every row, as a vmapped `batch.solve_batch` gives them;
     rows that do not start hold placeholders.
     """
     size, points, dim = y0s.shape[0], ts.shape[0], y0s.shape[1]

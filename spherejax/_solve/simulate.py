@@ -12,7 +12,8 @@ from .._core.status import Status
 from .._core.types import Array, ArrayLike
 from .._models.abstract import AbstractModel
 from .._models.stops import Event, all_stops
-from .kernel import DEFAULT_MAX_STEPS, SolveOptions, initial_statuses, solve_batch
+from .batch import initial_statuses, solve_batch
+from .kernel import DEFAULT_MAX_STEPS, SolveOptions
 from .trajectory import Trajectory
 
 

@@ -1,12 +1,14 @@
 """Trajectory: the samples of a solve, its status, and quantities derived from the samples."""
 
 import functools
+from typing import NamedTuple
 
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
 from .._caching.trace_cache import persistent_jit
+from .._core.modes import EVENT_ATTRS, MODE_ATTRS
 from .._core.status import STATUS_ATTRS, Status
 from .._core.types import Array, Float, Int
 from .._models.abstract import AbstractModel, per_state
@@ -25,6 +27,14 @@ def _of_each_state(model: AbstractModel, name: str, ys: Array) -> Array:
     if name == "polar_state":
         return jnp.vectorize(model.polar_state, signature=f"({dim})->(4)")(ys)
     return per_state(model, functools.partial(model.observable, name), ys)
+
+
+class ContactEvents(NamedTuple):
+    """A trajectory's transitions between contact modes, padded with NaN and -1."""
+
+    t: Float[Array, "*batch E"]
+    kind: Int[Array, "*batch E"]
+    mode_after: Int[Array, "*batch E"]
 
 
 class Trajectory(eqx.Module):
@@ -50,6 +60,7 @@ class Trajectory(eqx.Module):
     y_end: Float[Array, "*batch d"]
     stop_index: Int[Array, "*batch"]
     stop_reasons: tuple[str, ...] = eqx.field(static=True)
+    record: dict = eqx.field(default_factory=dict)
 
     @classmethod
     def from_solve(
@@ -58,7 +69,7 @@ class Trajectory(eqx.Module):
         """The trajectory of the kernel's output `out` at the sample times `ts`."""
         return cls(
             model, ts, out.samples, out.status, out.t_end, out.num_steps, out.y_end,
-            out.stop_index, stop_reasons=stop_reasons,
+            out.stop_index, stop_reasons=stop_reasons, record=out.record,
         )  # fmt: skip
 
     def __getattr__(self, name: str) -> Array:
@@ -138,15 +149,42 @@ class Trajectory(eqx.Module):
     def speed(self) -> Array:
         return _of_each_state(self.model, "speed", self.ys)
 
+    def _recorded(self, name: str) -> Array:
+        if name not in self.record:
+            raise ValueError(
+                f"{name} needs a model with contact modes (sj.ContactBall); a "
+                f"{type(self.model).__name__} only rolls."
+            )
+        return self.record[name]
+
+    @property
+    def mode(self) -> Int[Array, "*batch T"]:
+        """Each sample's `sj.Mode` code (ROLLING, SLIDING, FLYING; -1 past t_end)."""
+        return self._recorded("mode")
+
+    @property
+    def energy_lost(self) -> Float[Array, "*batch T"]:
+        """The work of sliding friction and impacts up to each sample: `energy + energy_lost`
+        is constant."""
+        return self._recorded("energy_lost")
+
+    @property
+    def contact_events(self) -> ContactEvents:
+        """The transitions: `t` (NaN past the last), `kind` (an `sj.ContactEvent` code, -1 past
+        the last) and `mode_after` (an `sj.Mode` code)."""
+        return ContactEvents(self._recorded("event_t"), self.record["event_kind"],
+                             self.record["event_mode"])  # fmt: skip
+
     @property
     def batched(self) -> bool:
         return self.ys.ndim == 3
 
     def observables(self) -> dict[str, np.ndarray]:
         """`t` and every quantity of `model.observables` as NumPy arrays ((T,) or (N, T))."""
+        sampled = {name: self.record[name] for name in ("mode", "energy_lost") if name in self.record}
         return {"t": np.asarray(self.t)} | {
             name: np.asarray(getattr(self, name)) for name in self.model.observables
-        }
+        } | {name: np.asarray(value) for name, value in sampled.items()}
 
     def to_xarray(self):
         """The samples as an `xarray.Dataset` (dimension `t`, and `trajectory` for a batch), with
@@ -165,6 +203,15 @@ class Trajectory(eqx.Module):
             for name, (units, text) in self.model.observables.items()
         }
         per_solve = dims[:-1]
+        if "mode" in self.record:
+            variables["mode"] = (dims, np.asarray(self.mode, dtype=np.int8), MODE_ATTRS)
+            lost = "work of sliding friction and impacts so far; energy + energy_lost is constant"
+            variables["energy_lost"] = (dims, data["energy_lost"], {"units": "J", "long_name": lost})
+            events = self.contact_events
+            variables["event_t"] = (per_solve + ("event",), np.asarray(events.t), {"units": "s"})
+            for name, codes, attrs in (("event_kind", events.kind, EVENT_ATTRS),
+                                       ("event_mode_after", events.mode_after, MODE_ATTRS)):  # fmt: skip
+                variables[name] = (per_solve + ("event",), np.asarray(codes, np.int8), attrs)
         variables["status"] = (per_solve, np.asarray(self.status, dtype=np.int32), STATUS_ATTRS)
         variables["t_end"] = (per_solve, np.asarray(self.t_end), {"units": "s"})
         variables["num_steps"] = (per_solve, np.asarray(self.num_steps, dtype=np.int32), {})

@@ -18,7 +18,8 @@ from .._caching.trace_cache import persistent_jit
 from .._core.status import Status
 from .._models.params import with_parameters
 from .._models.stops import Event
-from .._solve.kernel import SolveOptions, initial_statuses, with_initial_statuses
+from .._solve.batch import initial_statuses, with_initial_statuses
+from .._solve.kernel import SolveOptions
 from .._solve.lanes import solve_lanes
 
 LANES = 64

@@ -1,0 +1,36 @@
+"""The contact modes of a ball that may slide, fly and bounce, and the events between them."""
+
+import enum
+
+
+class Mode(enum.IntEnum):
+    """How a `ContactBall` touches the surface at a sample. The values are stored on disk:
+    never renumber them."""
+
+    ROLLING = 0
+    SLIDING = 1
+    FLYING = 2
+
+
+class ContactEvent(enum.IntEnum):
+    """A transition between modes (`Trajectory.contact_events`); -1 pads a record. The values
+    are stored on disk: never renumber them."""
+
+    LIFTOFF = 0
+    IMPACT = 1
+    SLIP = 2
+    GRIP = 3
+
+
+MODE_ATTRS = {
+    "long_name": "sj.Mode of the contact at the sample",
+    "flag_values": [int(mode) for mode in Mode],
+    "flag_meanings": " ".join(mode.name for mode in Mode),
+}
+"""CF-style attributes that name the mode codes in an export."""
+EVENT_ATTRS = {
+    "long_name": "sj.ContactEvent of the transition (-1: none)",
+    "flag_values": [int(event) for event in ContactEvent],
+    "flag_meanings": " ".join(event.name for event in ContactEvent),
+}
+"""CF-style attributes that name the transition codes in an export."""

@@ -1,0 +1,127 @@
+"""A solve that goes on across transitions: one kernel solve per contact mode, mapped between.
+
+A model with contact modes (`AbstractModel.max_events` > 0; `ContactBall`) starts in the mode
+its state classifies (`model.start`). Each segment is a kernel solve (`SolveSetup`) of the
+model's `segment` in that mode, ending at the first of its stops. A transition stop maps the
+state on (`model.transition`) and starts the next segment at the event's time; any other stop,
+t1, or the `max_events`-th recorded transition ends the solve. The loop is a `lax.scan` of a
+fixed number of segments (those after the end are cheap and change nothing), so that reverse
+mode differentiates it; each event time's derivative comes from the root find's implicit
+function theorem, as for any stop.
+"""
+
+import diffrax
+import jax
+import jax.numpy as jnp
+
+from .._core.status import Status
+from .._models.contact_geometry import LOST
+from .kernel import SolveOutput, SolveSetup, solve_end
+
+IDLE_SPAN = 1e-9
+"""A segment after the end solves over this fraction of t1 - t0 before t1, and is discarded."""
+
+
+def _user_event(event):
+    """A user event `event(t, y, model)` of the user's state, as a segment's condition."""
+
+    def condition(t, u, segment):
+        return event(t, segment.model.user_state(u, segment.mode), segment.model)
+
+    return condition
+
+
+def _record(size: int, points: int, dim: int) -> dict:
+    return {
+        "packed": jnp.full((points, dim), jnp.nan),
+        "mode": jnp.full(points, -1),
+        "event_t": jnp.full(size, jnp.nan),
+        "event_kind": jnp.full(size, -1),
+        "event_mode": jnp.full(size, -1),
+    }
+
+
+def solve_segments(model, y0, ts, t0, t1, options, events) -> SolveOutput:
+    """One element's `SolveOutput` through its transitions; `record` holds each sample's `mode`
+    and `energy_lost`, and the transitions' `event_t`, `event_kind` and `event_mode` (the mode
+    after), NaN and -1 past the last."""
+    model = model.prepared()
+    mode, u, anchor = model.start(y0)
+    conditions = tuple(_user_event(event) for event in events)
+    transitions = len(model.segment(mode, u, anchor).stops()) - len(model.stops())
+    record = _record(model.max_events, ts.shape[0], u.shape[0])
+    carry = dict(
+        t=jnp.asarray(t0, float), u=u, mode=mode, anchor=anchor, record=record,
+        count=jnp.asarray(0), steps=jnp.asarray(0), status=jnp.asarray(Status.MAX_EVENTS),
+        stop_index=jnp.asarray(-1), done=jnp.asarray(False),
+    )  # fmt: skip
+
+    def segment(carry, _):
+        live = ~carry["done"]
+        start = jnp.where(live, carry["t"], t1 - IDLE_SPAN * (t1 - t0))
+        setup = SolveSetup(model.segment(carry["mode"], carry["u"], carry["anchor"]),
+                           carry["u"], start, t1, options, conditions)  # fmt: skip
+        clipped = jnp.clip(ts, start, t1)
+        saveat = diffrax.SaveAt(
+            subs=[diffrax.SubSaveAt(ts=clipped), diffrax.SubSaveAt(t1=True)], solver_state=True
+        )
+        sol = setup.solve(saveat, start, setup.u0, options.max_steps)
+        t_end, u_end = solve_end(sol)
+        out = setup.finish(clipped, sol.result, t_end, u_end, sol.ys[0], sol.stats["num_steps"])
+        fired = (sol.result == diffrax.RESULTS.event_occurred) & (out.stop_index >= 0)
+        fired = live & fired & (out.stop_index < transitions)
+        after = model.transition(out.y_end, carry["mode"], carry["anchor"], out.stop_index)
+        return _advanced(carry, live, fired, out, after, ts, transitions, model.max_events), None
+
+    carry = jax.lax.scan(segment, carry, length=2 * model.max_events + 2)[0]
+    return _output(model, carry)
+
+
+def _advanced(carry, live, fired, out: SolveOutput, after, ts, transitions: int, size: int):
+    """The loop's carry after one segment (`out`) and, where a transition `fired`, its map
+    `after` = (mode, packed state, slip direction, recorded event or -1)."""
+    mode_after, u_after, anchor_after, event = after
+    record = dict(carry["record"])
+    inside = live & (ts >= carry["t"]) & (ts <= out.t_end)
+    record["packed"] = jnp.where(inside[:, None], out.samples, record["packed"])
+    record["mode"] = jnp.where(inside, carry["mode"], record["mode"])
+    recorded = fired & (event >= 0)
+    slot = jnp.minimum(carry["count"], size - 1)
+    for name, value in (("event_t", out.t_end), ("event_kind", event), ("event_mode", mode_after)):
+        record[name] = jnp.where(recorded, record[name].at[slot].set(value), record[name])
+    count = carry["count"] + recorded
+    exhausted = recorded & (count >= size)
+    ends = live & (~fired | exhausted)
+    final_index = jnp.where(out.stop_index >= transitions, out.stop_index - transitions, -1)
+    return dict(
+        t=jnp.where(live, out.t_end, carry["t"]),
+        u=jnp.where(fired, u_after, jnp.where(live, out.y_end, carry["u"])),
+        mode=jnp.where(fired, mode_after, carry["mode"]),
+        anchor=jnp.where(fired, anchor_after, carry["anchor"]),
+        record=record,
+        count=count,
+        steps=carry["steps"] + jnp.where(live, out.num_steps, 0),
+        status=jnp.where(ends, jnp.where(exhausted, Status.MAX_EVENTS, out.status), carry["status"]),
+        stop_index=jnp.where(ends & ~exhausted, final_index, carry["stop_index"]),
+        done=carry["done"] | ends,
+    )
+
+
+def _output(model, carry) -> SolveOutput:
+    """The element's `SolveOutput`, its samples and end in the user's state."""
+    record = carry["record"]
+    sampled = record["mode"] >= 0
+
+    def user(u, mode):
+        return model.user_state(u, jnp.maximum(mode, 0))
+
+    samples = jax.vmap(user)(jnp.nan_to_num(record["packed"]), record["mode"])
+    samples = jnp.where(sampled[:, None], samples, jnp.nan)
+    lost = jnp.where(sampled, record["packed"][:, LOST], jnp.nan)
+    kept = {name: record[name] for name in ("mode", "event_t", "event_kind", "event_mode")}
+    y_end = model.user_state(carry["u"], carry["mode"])
+    return SolveOutput(
+        samples, carry["status"], carry["t"], carry["steps"], y_end, carry["stop_index"],
+        dict(kept, energy_lost=lost),
+    )  # fmt: skip
+
