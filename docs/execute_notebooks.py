@@ -37,7 +37,7 @@ def is_current(path: pathlib.Path) -> bool:
     copy = EXECUTED / path.name
     if not copy.exists():
         return False
-    sources = [path, *(ROOT / "spherejax").glob("*.py")]
+    sources = [path, *(ROOT / "spherejax").rglob("*.py")]
     return copy.stat().st_mtime > max(source.stat().st_mtime for source in sources)
 
 

@@ -1,9 +1,10 @@
 """Matplotlib figures: the paper's figure types, the effective potential, sweeps, fits, animations.
 
-The implementation lives in `spherejax._plot` (figures, sweep_map, animation, units); this module
+The implementation lives in `spherejax._plot` (figures, contact, sweep_map, animation, units); this module
 re-exports it."""
 
 from ._plot.animation import animate as animate
+from ._plot.contact import contact_modes as contact_modes
 from ._plot.figures import STATE_LABELS as STATE_LABELS
 from ._plot.figures import coordinates as coordinates
 from ._plot.figures import effective_potential as effective_potential

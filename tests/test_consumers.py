@@ -63,6 +63,14 @@ def _kinds(tmp):
             [0.1, 0.0, 0.05, 0.1, 0.0],
             {"surface": {"kind": "paraboloid", "a": 1.0, "b": -0.3, "omega": 1.0}},
         ),
+        "contact marble r>0, falls and bounces": (
+            sj.ContactBall(sj.Paraboloid(0.5, 0.3), radius=0.1, mu_static=0.3, restitution=0.5),
+            [1.0, 0.0, 0.45, 0.0, 0.8, 0.0, 0.0, 0.0, 0.0],
+            {
+                "surface": {"kind": "paraboloid", "a": 0.5, "b": 0.3},
+                "sphere": {"model": "contact", "radius": 0.1, "mu_static": 0.3, "restitution": 0.5},
+            },
+        ),
     }
 
 
@@ -74,6 +82,7 @@ KINDS = [
     "revolution rubber r>0",
     "grid marble r=0, leaves the map",
     "rotating rubber",
+    "contact marble r>0, falls and bounces",
 ]
 
 
@@ -95,16 +104,17 @@ def solved(tmp_path_factory):
     return get
 
 
-def _needs_model(call):
+def _needs_model(call, model="sj.Rolling"):
     """Run a consumer: its output, or None where it raised a ValueError naming a model."""
     try:
         return call()
     except ValueError as error:
-        assert "needs" in str(error) and "sj.Rolling" in str(error), str(error)
+        assert "needs" in str(error) and model in str(error), str(error)
         return None
 
 
 FIGURES = ("orbit_xy", "trajectory_3d", "coordinates", "energies", "normal_force")
+"""The figures of every model; `contact_modes` needs a model with contact modes."""
 
 
 @pytest.mark.parametrize("name", KINDS)
@@ -114,6 +124,8 @@ def test_every_figure_and_export(name, solved, tmp_path):
         assert getattr(plot, figure)(traj).axes, figure
     potential = _needs_model(lambda: plot.effective_potential(model, y0))
     assert (potential is not None) == (model.polar and not model.has_spin)
+    modes = _needs_model(lambda: plot.contact_modes(traj), "sj.ContactBall")
+    assert (modes is not None) == (model.event_capacity > 0)
     plot.animate(traj, tmp_path / "run.gif", frames=2)
     assert (tmp_path / "run.gif").stat().st_size > 0
     data = traj.to_xarray()
@@ -122,6 +134,8 @@ def test_every_figure_and_export(name, solved, tmp_path):
     assert len(frame) == NUM_POINTS and set(model.observables) <= set(frame.columns)
     assert "centre" in data["x"].attrs["long_name"] or model.polar
     if not model.polar:  # the contact point and its rates, named for what they are
+        np.testing.assert_allclose(data["contact_x"], np.asarray(traj.contact)[:, 0])
+    if "xdot" in model.state_names and not model.polar:
         np.testing.assert_allclose(data["contact_x"], np.asarray(traj.ys)[:, 0])
         assert "contact" in data["xdot"].attrs["long_name"]
 

@@ -5,8 +5,10 @@ default; "revolution", the same surface for a ball in (x, y); "paraboloid", z = 
 y^2)/2; "grid", a height map `file`: an NPZ with arrays x, y, z or a CSV of x, y, z rows), a, h,
 n, b, file, and omega (the surface turns about the vertical axis at omega rad/s; not for
 "power"); [sphere] k, m, g, mu_static, rolling_resistance, radius (not for "power"), rolling
-("rubber" or "marble"); [drag] coeffs; [initial] rho, rhodot, phi, phidot ("power") or x, xdot,
-y, ydot (the others), spin (a marble's) and surface_angle (a turning surface's); [run] t1,
+("rubber" or "marble"), model ("rolling", or "contact": a ball that may slide, fly and bounce,
+with mu_kinetic, restitution, landing_speed, max_events); [drag] coeffs; [initial] rho, rhodot,
+phi, phidot ("power"), x, y, z, vx, vy, vz, wx, wy, wz ("contact") or x, xdot, y, ydot (the
+others), spin (a marble's) and surface_angle (a turning surface's); [run] t1,
 num_points, rtol, atol, max_steps; [sweep] store, chunk_size, num_points, resume and
 [sweep.axes] (name = [values] or {start, stop, num}); [fit] kind ("orbit" or "trajectory"),
 params, fit_y0, steps, method, [fit.target] semi_major_axis, eccentricity, GM, periapsis_angle
@@ -82,6 +84,11 @@ SCHEMA = {
         "rolling_resistance": NONNEGATIVE,
         "radius": NONNEGATIVE,
         "rolling": (lambda v: v in ("rubber", "marble"), '"rubber" or "marble"'),
+        "model": (lambda v: v in ("rolling", "contact"), '"rolling" or "contact"'),
+        "mu_kinetic": NONNEGATIVE,
+        "restitution": (lambda v: _number(v) and 0 <= v <= 1, "a number in [0, 1]"),
+        "landing_speed": NONNEGATIVE,
+        "max_events": COUNT,
     },
     "drag": {
         "coeffs": (
@@ -95,6 +102,7 @@ SCHEMA = {
         "phi": NUMBER,
         "phidot": NUMBER,
         **{name: NUMBER for name in ("x", "xdot", "y", "ydot", "spin", "surface_angle")},
+        **{name: NUMBER for name in ("z", "vx", "vy", "vz", "wx", "wy", "wz")},
     },
     "run": {
         "t1": POSITIVE,
@@ -176,16 +184,21 @@ def _check_kind(path, data: dict, kind: str) -> None:
                 f"{', '.join(sorted(allowed - {'kind'}))}"
             )
     polar = kind == "power"
-    if polar and "radius" in data.get("sphere", {}):
+    sphere = data.get("sphere", {})
+    contact = sphere.get("model", "rolling") == "contact"
+    _check_contact(path, sphere, contact, polar)
+    if polar and "radius" in sphere:
         raise ConfigError(
             f'{path}: sphere.radius needs a ball model: set [surface] kind = "revolution" '
             '(the "power" kind is the paper\'s point contact)'
         )
+    from .._models.contact import STATE_NAMES
     from .._models.rolling import state_names
 
     coordinates = ("rho", "rhodot", "phi", "phidot") if polar else ("x", "xdot", "y", "ydot")
-    names = state_names(coordinates, data.get("sphere", {}).get("rolling", "rubber"))
+    names = state_names(coordinates, sphere.get("rolling", "rubber"))
     names += ("surface_angle",) if "omega" in data.get("surface", {}) else ()
+    names = STATE_NAMES if contact else names
     hints = {
         "spin": ' (a spin needs [sphere] rolling = "marble")',
         "surface_angle": " (a surface angle needs [surface] omega)",
@@ -197,6 +210,24 @@ def _check_kind(path, data: dict, kind: str) -> None:
                 f"{path}: initial.{key} does not apply to [surface] kind = {kind!r}; its state "
                 f"is {', '.join(names)}{hint}"
             )
+
+
+CONTACT_KEYS = ("mu_kinetic", "restitution", "landing_speed", "max_events")
+"""The [sphere] keys of `model = "contact"` alone."""
+
+
+def _check_contact(path, sphere: dict, contact: bool, polar: bool) -> None:
+    """A contact model needs a ball's surface and radius; its own keys need it."""
+    if contact and polar:
+        raise ConfigError(
+            f'{path}: sphere.model = "contact" needs a ball\'s surface: set [surface] kind = '
+            '"revolution", "paraboloid" or "grid"'
+        )
+    if contact and "radius" not in sphere:
+        raise ConfigError(f'{path}: missing sphere.radius (for sphere.model = "contact")')
+    for key in CONTACT_KEYS:
+        if key in sphere and not contact:
+            raise ConfigError(f'{path}: sphere.{key} needs sphere.model = "contact"')
 
 
 def _surface(config: dict, kind: str):
@@ -246,17 +277,20 @@ def load_height_map(config: dict, name: str):
 
 def model_and_state(config: dict):
     """The model and y0 of a checked configuration: a RollingSphere for [surface] kind "power",
-    else a RollingBall (defaults as the models')."""
+    a ContactBall for [sphere] model = "contact", else a RollingBall (defaults as the
+    models')."""
     import jax.numpy as jnp
 
     from .._models.ball import RollingBall
+    from .._models.contact import ContactBall
     from .._models.drag import PowerSeriesDrag
     from .._models.polar import RollingSphere
 
     kind = config.get("surface", {}).get("kind", "power")
     drag = config.get("drag", {}).get("coeffs")
-    sphere = config.get("sphere", {})
+    sphere = dict(config.get("sphere", {}))
     cls = RollingSphere if kind == "power" else RollingBall
+    cls = ContactBall if sphere.pop("model", "rolling") == "contact" else cls
     try:
         surface = _surface(config, kind)
         model = cls(surface, drag=PowerSeriesDrag(drag) if drag else None, **sphere)

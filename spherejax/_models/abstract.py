@@ -170,7 +170,7 @@ class AbstractModel(eqx.Module):
         return self.kinetic_energy(y) + self.potential_energy(y)
 
     @property
-    def max_events(self) -> int:
+    def event_capacity(self) -> int:
         """The most transitions between contact modes a solve records: 0 for a model with one
         mode, solved in one go; an `AbstractHybridModel` is solved one mode at a time."""
         return 0
@@ -202,6 +202,15 @@ class AbstractHybridModel(AbstractModel):
     @abc.abstractmethod
     def user_state(self, u: Array, mode) -> Array:
         """The state, in `state_names`' order, of a packed state in `mode`."""
+
+    @abc.abstractmethod
+    def energy_lost(self, u: Array) -> Scalar:
+        """The energy lost up to the packed state u (dissipation and transitions)."""
+
+    @abc.abstractmethod
+    def record_summaries(self, record: dict) -> dict[str, Scalar]:
+        """A sweep's per-row summaries of a solve's record of transitions (units in
+        `summary_units`, after those of `summaries`)."""
 
 
 def relative_energy_change(model: AbstractModel, y0: Array, states: Array) -> Array:

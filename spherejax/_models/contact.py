@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 
 from .._core.checks import check_parameter, concrete_values, safe_sqrt
-from .._core.modes import Mode
+from .._core.modes import ContactEvent, Mode
 from .._core.status import OUTCOME_WORDS, Status
 from .._core.types import Array, ArrayLike, Bool, Float, Scalar
 from .._surfaces.height_field import AbstractHeightField, Revolution
@@ -87,7 +87,7 @@ class ContactBall(AbstractHybridModel):
     drag: AbstractDrag | None
     rolling_resistance: Float[Array, "*batch"] | None
     rolling: str = eqx.field(static=True)
-    capacity: int = eqx.field(static=True)
+    max_events: int = eqx.field(static=True)
 
     def __init__(
         self,
@@ -119,7 +119,7 @@ class ContactBall(AbstractHybridModel):
         self.landing_speed = jnp.asarray(landing_speed, dtype=float)
         if int(max_events) != max_events or int(max_events) < 1:
             raise ValueError(f"ContactBall: max_events must be a positive integer, got {max_events}.")
-        self.capacity = int(max_events)
+        self.max_events = int(max_events)
 
     def __check_init__(self):
         if not isinstance(self.surface, AbstractHeightField):
@@ -132,6 +132,7 @@ class ContactBall(AbstractHybridModel):
         for name in ("drag", "rolling_resistance"):
             if getattr(self, name) is not None:
                 raise ValueError(f"ContactBall: {name} is not modelled yet; leave it None.")
+        _rolling.check_rolling_parameters(self, "ContactBall")
         check_parameter("ContactBall", "radius", self.radius, "> 0", lambda v: v > 0)
         check_parameter("ContactBall", "restitution", self.restitution, "in [0, 1]",
                         lambda v: (v >= 0) & (v <= 1))  # fmt: skip
@@ -147,12 +148,11 @@ class ContactBall(AbstractHybridModel):
                     f"ContactBall: mu_kinetic={kinetic} exceeds mu_static={static}; kinetic "
                     "friction is at most static friction."
                 )
-        _rolling.check_rolling_parameters(self, "ContactBall")
 
     @property
-    def max_events(self) -> int:
-        """The most transitions a solve records (`capacity`, the constructor's max_events)."""
-        return self.capacity
+    def event_capacity(self) -> int:
+        """The most transitions a solve records: `max_events`."""
+        return self.max_events
 
     @property
     def resistance_speed(self) -> Array:
@@ -390,5 +390,26 @@ class ContactBall(AbstractHybridModel):
             "energy_drift": relative_energy_change(self, y0, states),
         }
 
+    def energy_lost(self, u: Array) -> Scalar:
+        return u[LOST]
+
+    def record_summaries(self, record: dict) -> dict[str, Scalar]:
+        """The number of impacts, and the time and centre (x, y) of the first lift-off and of the
+        first landing after it (NaN where there is none)."""
+        kinds, times, states = record["event_kind"], record["event_t"], record["event_state"]
+        lifts = kinds == ContactEvent.LIFTOFF
+        lifted = jnp.cumsum(lifts) > 0
+        landings = (kinds == ContactEvent.IMPACT) & lifted & ~lifts
+        out = {"impacts": jnp.sum(kinds == ContactEvent.IMPACT)}
+        for name, events in (("liftoff", lifts), ("landing", landings)):
+            first = jnp.argmax(events)
+            found = jnp.any(events)
+            out[f"first_{name}_t"] = jnp.where(found, times[first], jnp.nan)
+            out[f"first_{name}_x"] = jnp.where(found, states[first, 0], jnp.nan)
+            out[f"first_{name}_y"] = jnp.where(found, states[first, 1], jnp.nan)
+        return out
+
     def summary_units(self) -> dict[str, str]:
-        return dict(_rolling.SUMMARY_UNITS)
+        events = {f"first_{name}_{axis}": unit for name in ("liftoff", "landing")
+                  for axis, unit in (("t", "s"), ("x", "m"), ("y", "m"))}  # fmt: skip
+        return dict(_rolling.SUMMARY_UNITS) | {"impacts": "1"} | events

@@ -24,6 +24,7 @@ from .._core.status import Status
 from .._fit.result import FitResult
 from .._fit.verdict import FitVerdict
 from .._models.ball import RollingBall
+from .._models.contact import ContactBall
 from .._models.drag import PowerSeriesDrag
 from .._models.polar import RollingSphere
 from .._surfaces.grid import GridSurface
@@ -35,7 +36,7 @@ from .._sweep.config import SweepConfig
 CLASSES: dict[str, type] = {
     cls.__name__: cls
     for cls in (
-        RollingSphere, RollingBall, PowerSeriesDrag, PowerSurface, PowerSumSurface,
+        RollingSphere, RollingBall, ContactBall, PowerSeriesDrag, PowerSurface, PowerSumSurface,
         FunctionSurface, HeightField, Paraboloid, Revolution, GridSurface, Rotating,
         FitResult, SweepConfig,
     )

@@ -173,16 +173,23 @@ STATE_LABELS = {
     "spin": r"spin $r\,\omega\cdot\hat n$ [m/s]",
     "surface_angle": r"surface's angle $\theta$ [rad]",
 }
+LAB_STATE_LABELS = {name: f"centre {name} [m]" for name in "xyz"}
+LAB_STATE_LABELS |= {f"v{axis}": f"$v_{axis}$ [m/s]" for axis in "xyz"}
+LAB_STATE_LABELS |= {f"w{axis}": rf"$\omega_{axis}$ [rad/s]" for axis in "xyz"}
+"""The labels of a lab-frame state (the centre, its velocity, the angular velocity)."""
 
 
 def coordinates(traj: Trajectory, title: str | None = None) -> Figure:
-    """The state against time: rho, rhodot, phi and phidot like the paper's Figs. 15-16, or a
-    ball's contact x, xdot, y, ydot; a marble's spin below them."""
+    """The state against time: rho, rhodot, phi and phidot like the paper's Figs. 15-16, a
+    ball's contact x, xdot, y, ydot (a marble's spin below them), or a `ContactBall`'s centre,
+    velocity and angular velocity."""
     _finite(traj, "t")  # one trajectory only
     states = np.asarray(traj.ys)
     keep = np.all(np.isfinite(states), axis=1)
     t, values = np.asarray(traj.t)[keep], states[keep].T
-    labels = [STATE_LABELS.get(name, name) for name in traj.model.state_names]
+    names = traj.model.state_names
+    table = LAB_STATE_LABELS if "vx" in names else STATE_LABELS
+    labels = [table.get(name, name) for name in names]
     rows = (len(labels) + 1) // 2
     fig = Figure(figsize=(8, 3 * rows), layout="constrained")
     axes = fig.subplots(rows, 2, sharex=True, squeeze=False)

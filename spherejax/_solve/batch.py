@@ -29,7 +29,7 @@ def solve_one(
     events: tuple[Event, ...],
 ):
     """One element's `SolveOutput` (a model with contact modes: `segments.solve_segments`)."""
-    if model.max_events:
+    if model.event_capacity:
         return solve_segments(model, y0, ts, t0, t1, options, events)
     setup = SolveSetup(model, y0, t0, t1, options, events)
     saveat = diffrax.SaveAt(
@@ -48,6 +48,11 @@ def initial_statuses(model, params, y0s):
 
 @persistent_jit
 def solve_batch(model, params, y0s, initial, initial_index, ts, t0, t1, options, events):
+    """`solve_rows` compiled (and kept) as one function: what `simulate` calls."""
+    return solve_rows(model, params, y0s, initial, initial_index, ts, t0, t1, options, events)
+
+
+def solve_rows(model, params, y0s, initial, initial_index, ts, t0, t1, options, events):
     """Solve each element that may start; the others keep their initial status, stopped at t0.
 
     With equinox's run-time checks off (`spherejax.runtime.start()`), a forward derivative

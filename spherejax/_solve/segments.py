@@ -1,10 +1,10 @@
 """A solve that goes on across transitions: one kernel solve per contact mode, mapped between.
 
-A model with contact modes (`AbstractModel.max_events` > 0; `ContactBall`) starts in the mode
+A model with contact modes (`AbstractModel.event_capacity` > 0; `ContactBall`) starts in the mode
 its state classifies (`model.start`). Each segment is a kernel solve (`SolveSetup`) of the
 model's `segment` in that mode, ending at the first of its stops. A transition stop maps the
 state on (`model.transition`) and starts the next segment at the event's time; any other stop,
-t1, or the `max_events`-th recorded transition ends the solve. The loop is a `lax.scan` of a
+t1, or the `event_capacity`-th recorded transition ends the solve. The loop is a `lax.scan` of a
 fixed number of segments (those after the end are cheap and change nothing), so that reverse
 mode differentiates it; each event time's derivative comes from the root find's implicit
 function theorem, as for any stop.
@@ -15,7 +15,6 @@ import jax
 import jax.numpy as jnp
 
 from .._core.status import Status
-from .._models.contact_geometry import LOST
 from .kernel import SolveOutput, SolveSetup, solve_end
 
 IDLE_SPAN = 1e-9
@@ -31,25 +30,26 @@ def _user_event(event):
     return condition
 
 
-def _record(size: int, points: int, dim: int) -> dict:
+def _record(size: int, points: int, dim: int, user_dim: int) -> dict:
     return {
         "packed": jnp.full((points, dim), jnp.nan),
         "mode": jnp.full(points, -1),
         "event_t": jnp.full(size, jnp.nan),
         "event_kind": jnp.full(size, -1),
         "event_mode": jnp.full(size, -1),
+        "event_state": jnp.full((size, user_dim), jnp.nan),
     }
 
 
 def solve_segments(model, y0, ts, t0, t1, options, events) -> SolveOutput:
     """One element's `SolveOutput` through its transitions; `record` holds each sample's `mode`
-    and `energy_lost`, and the transitions' `event_t`, `event_kind` and `event_mode` (the mode
-    after), NaN and -1 past the last."""
+    and `energy_lost`, and the transitions' `event_t`, `event_kind`, `event_mode` (the mode
+    after) and `event_state` (the state after), NaN and -1 past the last."""
     model = model.prepared()
     mode, u, anchor = model.start(y0)
     conditions = tuple(_user_event(event) for event in events)
     transitions = len(model.segment(mode, u, anchor).stops()) - len(model.stops())
-    record = _record(model.max_events, ts.shape[0], u.shape[0])
+    record = _record(model.event_capacity, ts.shape[0], u.shape[0], y0.shape[0])
     carry = dict(
         t=jnp.asarray(t0, float), u=u, mode=mode, anchor=anchor, record=record,
         count=jnp.asarray(0), steps=jnp.asarray(0), status=jnp.asarray(Status.MAX_EVENTS),
@@ -71,15 +71,19 @@ def solve_segments(model, y0, ts, t0, t1, options, events) -> SolveOutput:
         fired = (sol.result == diffrax.RESULTS.event_occurred) & (out.stop_index >= 0)
         fired = live & fired & (out.stop_index < transitions)
         after = model.transition(out.y_end, carry["mode"], carry["anchor"], out.stop_index)
-        return _advanced(carry, live, fired, out, after, ts, transitions, model.max_events), None
+        state_after = model.user_state(after[1], after[0])
+        advanced = _advanced(carry, live, fired, out, after, state_after, ts, transitions,
+                             model.event_capacity)  # fmt: skip
+        return advanced, None
 
-    carry = jax.lax.scan(segment, carry, length=2 * model.max_events + 2)[0]
+    carry = jax.lax.scan(segment, carry, length=2 * model.event_capacity + 2)[0]
     return _output(model, carry)
 
 
-def _advanced(carry, live, fired, out: SolveOutput, after, ts, transitions: int, size: int):
+def _advanced(carry, live, fired, out: SolveOutput, after, state_after, ts, transitions, size):
     """The loop's carry after one segment (`out`) and, where a transition `fired`, its map
-    `after` = (mode, packed state, slip direction, recorded event or -1)."""
+    `after` = (mode, packed state, slip direction, recorded event or -1), with `state_after` its
+    state in the user's coordinates; `transitions` stops come first, `size` events are kept."""
     mode_after, u_after, anchor_after, event = after
     record = dict(carry["record"])
     inside = live & (ts >= carry["t"]) & (ts <= out.t_end)
@@ -87,7 +91,9 @@ def _advanced(carry, live, fired, out: SolveOutput, after, ts, transitions: int,
     record["mode"] = jnp.where(inside, carry["mode"], record["mode"])
     recorded = fired & (event >= 0)
     slot = jnp.minimum(carry["count"], size - 1)
-    for name, value in (("event_t", out.t_end), ("event_kind", event), ("event_mode", mode_after)):
+    entries = (("event_t", out.t_end), ("event_kind", event), ("event_mode", mode_after),
+               ("event_state", state_after))  # fmt: skip
+    for name, value in entries:
         record[name] = jnp.where(recorded, record[name].at[slot].set(value), record[name])
     count = carry["count"] + recorded
     exhausted = recorded & (count >= size)
@@ -117,8 +123,8 @@ def _output(model, carry) -> SolveOutput:
 
     samples = jax.vmap(user)(jnp.nan_to_num(record["packed"]), record["mode"])
     samples = jnp.where(sampled[:, None], samples, jnp.nan)
-    lost = jnp.where(sampled, record["packed"][:, LOST], jnp.nan)
-    kept = {name: record[name] for name in ("mode", "event_t", "event_kind", "event_mode")}
+    lost = jnp.where(sampled, jax.vmap(model.energy_lost)(record["packed"]), jnp.nan)
+    kept = {name: value for name, value in record.items() if name != "packed"}
     y_end = model.user_state(carry["u"], carry["mode"])
     return SolveOutput(
         samples, carry["status"], carry["t"], carry["steps"], y_end, carry["stop_index"],

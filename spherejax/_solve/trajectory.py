@@ -35,6 +35,7 @@ class ContactEvents(NamedTuple):
     t: Float[Array, "*batch E"]
     kind: Int[Array, "*batch E"]
     mode_after: Int[Array, "*batch E"]
+    state: Float[Array, "*batch E d"]
 
 
 class Trajectory(eqx.Module):
@@ -171,9 +172,9 @@ class Trajectory(eqx.Module):
     @property
     def contact_events(self) -> ContactEvents:
         """The transitions: `t` (NaN past the last), `kind` (an `sj.ContactEvent` code, -1 past
-        the last) and `mode_after` (an `sj.Mode` code)."""
-        return ContactEvents(self._recorded("event_t"), self.record["event_kind"],
-                             self.record["event_mode"])  # fmt: skip
+        the last), `mode_after` (an `sj.Mode` code) and `state` (the state after it)."""
+        names = ("event_t", "event_kind", "event_mode", "event_state")
+        return ContactEvents(*(self._recorded(name) for name in names))
 
     @property
     def batched(self) -> bool:

@@ -18,7 +18,7 @@ from .._caching.trace_cache import persistent_jit
 from .._core.status import Status
 from .._models.params import with_parameters
 from .._models.stops import Event
-from .._solve.batch import initial_statuses, with_initial_statuses
+from .._solve.batch import initial_statuses, solve_rows, with_initial_statuses
 from .._solve.kernel import SolveOptions
 from .._solve.lanes import solve_lanes
 
@@ -30,10 +30,13 @@ def summarised_rows(model, params, y0s, ts, t0, t1, options, trajectories, event
     """The summaries of some rows (the model's own, `AbstractModel.summaries`, after status,
     t_end, final and num_steps), and their samples as "ys" only when `trajectories`."""
     initial, index = initial_statuses(model, params, y0s)
-    starts = initial == Status.SUCCESS
-    lanes = min(LANES, y0s.shape[0])
-    solved = solve_lanes(model, params, y0s, starts, ts, t0, t1, options, events, lanes)
-    solved = with_initial_statuses(solved, initial, index, y0s, ts, t0)
+    if model.event_capacity:  # contact modes: each row its own loop over segments
+        solved = solve_rows(model, params, y0s, initial, index, ts, t0, t1, options, events)
+    else:
+        starts = initial == Status.SUCCESS
+        lanes = min(LANES, y0s.shape[0])
+        solved = solve_lanes(model, params, y0s, starts, ts, t0, t1, options, events, lanes)
+        solved = with_initial_statuses(solved, initial, index, y0s, ts, t0)
 
     def summarise(p, y0, states, end):
         m = with_parameters(model, p).prepared()
@@ -46,6 +49,8 @@ def summarised_rows(model, params, y0s, ts, t0, t1, options, trajectories, event
         "num_steps": solved.num_steps.astype(jnp.int64),
     }
     out |= jax.vmap(summarise)(params, y0s, solved.samples, solved.y_end)
+    if model.event_capacity:
+        out |= jax.vmap(model.record_summaries)(solved.record)
     return dict(out, ys=solved.samples) if trajectories else out
 
 

@@ -1,0 +1,293 @@
+"""sj.ContactBall against closed forms, RollingBall, and the independent Newton–Euler reference.
+
+The closed forms are derived in docs/contact-modes.md; the reference (tests/contact_reference.py)
+shares no code with the library. Every solve here uses one surface function and 201 samples, so
+that the solves share their compiled programs.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from contact_reference import simulate as reference
+from scipy.optimize import brentq, minimize
+from test_contact_reference import HILLS, hills_run, rolling_start
+
+import spherejax as sj
+
+R, K, G = 0.1, 0.4, 1.0
+POINTS = 201
+KINDS = {"slip": sj.ContactEvent.SLIP, "liftoff": sj.ContactEvent.LIFTOFF,
+         "impact": sj.ContactEvent.IMPACT, "grip": sj.ContactEvent.GRIP}  # fmt: skip
+MODES = {"rolling": sj.Mode.ROLLING, "sliding": sj.Mode.SLIDING, "flying": sj.Mode.FLYING}
+
+
+def terrain(x, y, p):
+    """z = p0 x + p1 (x^2 + y^2) / 2 + p2 cos(p3 x) cos(p4 y): planes, inclines and hills."""
+    return p[0] * x + p[1] * (x * x + y * y) / 2 + p[2] * jnp.cos(p[3] * x) * jnp.cos(p[4] * y)
+
+
+def surface(slope=0.0, bowl=0.0, hill=0.0, wx=1.0, wy=1.0):
+    return sj.HeightField(terrain, params=jnp.array([slope, bowl, hill, wx, wy]))
+
+
+PLANE = surface()
+HILL_FIELD = surface(bowl=0.08, hill=0.25, wx=1.5, wy=1.0)  # the reference's HILLS
+
+
+def ball(field=PLANE, **options):
+    return sj.ContactBall(field, radius=R, k=K, g=G, **options)
+
+
+def run(model, y0, t1, **options):
+    return sj.simulate(model, jnp.asarray(y0, float), t1, num_points=POINTS, **options)
+
+
+def events(traj):
+    """[(t, kind, mode_after)] of the recorded transitions."""
+    ev = traj.contact_events
+    kept = np.asarray(ev.kind) >= 0
+    return list(zip(np.asarray(ev.t)[kept], np.asarray(ev.kind)[kept],
+                    np.asarray(ev.mode_after)[kept], strict=True))  # fmt: skip
+
+
+def test_billiard_ball_slides_grips_then_rolls():
+    v0, mu_k = 1.3, 0.3
+    traj = run(ball(mu_static=0.5, mu_kinetic=mu_k), [0, 0, R, v0, 0, 0, 0, 0, 0], 3.0)
+    t_star = K * v0 / ((1 + K) * mu_k * G)
+    ((t, kind, after),) = events(traj)
+    assert (kind, after) == (sj.ContactEvent.GRIP, sj.Mode.ROLLING)
+    np.testing.assert_allclose(t, t_star, rtol=1e-10)
+    np.testing.assert_allclose(traj.y_end[3], v0 / (1 + K), rtol=1e-10)
+    np.testing.assert_allclose(traj.energy_lost[-1], v0**2 * K / (2 * (1 + K)), rtol=1e-10)
+    mode = np.asarray(traj.mode)
+    assert set(mode[traj.t < t_star]) == {sj.Mode.SLIDING}
+    assert set(mode[traj.t > t_star]) == {sj.Mode.ROLLING}
+
+
+@pytest.mark.parametrize("e", [0.0, 0.5])
+def test_dropped_ball_bounces_then_rests(e):
+    h, landing = 0.5, 0.05
+    traj = run(ball(mu_static=0.5, restitution=e, landing_speed=landing),
+               [0, 0, R + h, 0, 0, 0, 0, 0, 0], 6.0)  # fmt: skip
+    t1 = np.sqrt(2 * h / G)
+    bounces = 0  # rebounds faster than the landing speed
+    while e ** (bounces + 1) * G * t1 > landing:
+        bounces += 1
+    expected = [t1 * (1 + 2 * sum(e**j for j in range(1, n + 1))) for n in range(bounces + 1)]
+    got = events(traj)
+    assert [(k, m) for _, k, m in got] == [(sj.ContactEvent.IMPACT, sj.Mode.FLYING)] * bounces + [
+        (sj.ContactEvent.IMPACT, sj.Mode.ROLLING)
+    ]
+    np.testing.assert_allclose([t for t, _, _ in got], expected, rtol=1e-9)
+    rest, bound = got[-1][0], t1 * (1 + e) / (1 - e)
+    assert bound - 2 * landing / (G * (1 - e)) - 1e-9 <= rest <= bound + 1e-9
+    np.testing.assert_allclose(traj.y_end, [0, 0, R, 0, 0, 0, 0, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(traj.energy_lost[-1], G * h, rtol=1e-10)
+
+
+def test_endless_bounces_stop_with_max_events():
+    traj = run(ball(mu_static=0.5, restitution=0.9, landing_speed=0.0),
+               [0, 0, R + 0.5, 0, 0, 0, 0, 0, 0], 30.0)  # fmt: skip
+    assert traj.status == sj.Status.MAX_EVENTS
+    assert len(events(traj)) == 64 and np.isnan(traj.ys[-1]).all()
+    np.testing.assert_allclose(traj.t_end, events(traj)[-1][0])
+
+
+@pytest.mark.parametrize("ratio", [0.95, 1.05])
+def test_incline_rolls_below_the_critical_angle_and_slides_above(ratio):
+    mu_s, mu_k, T = 0.2, 0.15, 1.5
+    theta = np.arctan(ratio * mu_s * (1 + K) / K)
+    start = np.array([0, 0, R / np.cos(theta), 0, 0, 0, 0, 0, 0])
+    traj = run(ball(surface(slope=-np.tan(theta)), mu_static=mu_s, mu_kinetic=mu_k), start, T)
+    s, c = np.sin(theta), np.cos(theta)
+    if ratio < 1:
+        accel, spin = G * s / (1 + K), G * s / (1 + K) * T / R
+    else:
+        accel, spin = G * (s - mu_k * c), mu_k * G * c * T / (K * R)
+    assert events(traj) == []
+    assert set(np.asarray(traj.mode)) == {sj.Mode.ROLLING if ratio < 1 else sj.Mode.SLIDING}
+    down = accel * T**2 / 2 * np.array([c, 0, -s])
+    np.testing.assert_allclose(traj.y_end[:3] - start[:3], down, atol=1e-10)
+    np.testing.assert_allclose(traj.y_end[3:6], accel * T * np.array([c, 0, -s]), atol=1e-10)
+    np.testing.assert_allclose(traj.y_end[6:9], [0, spin, 0], atol=1e-9)
+
+
+def _impact_closed_form(v, w, e, mu_s, mu_k):
+    """(v, w) after an impact on z = 0 (docs/contact-modes.md (d)), and whether it sticks."""
+    jn = (1 + e) * -v[2]
+    slip = np.array([v[0] - R * w[1], v[1] + R * w[0]])
+    jt = -K * slip / (1 + K)
+    stick = np.linalg.norm(jt) <= mu_s * jn
+    if not stick:
+        jt = -mu_k * jn * slip / np.linalg.norm(slip)
+    v_after = np.array([v[0] + jt[0], v[1] + jt[1], -e * v[2]])
+    return v_after, w + np.array([jt[1], -jt[0], 0.0]) / (K * R), stick
+
+
+@pytest.mark.parametrize("spin", [2.0, 40.0])
+def test_oblique_impact_with_spin_sticks_or_slides(spin):
+    e, mu_s, mu_k, h, T = 0.6, 0.3, 0.2, 0.21, 0.5
+    start = np.array([0, 0, R + h, 0.5, -0.2, -0.3, 0.4 * spin, spin, 0.3])
+    traj = run(ball(mu_static=mu_s, mu_kinetic=mu_k, restitution=e), start, T)
+    vz = -np.sqrt(0.3**2 + 2 * G * h)
+    v_after, w_after, stick = _impact_closed_form(np.array([0.5, -0.2, vz]), start[6:9], e,
+                                                  mu_s, mu_k)  # fmt: skip
+    assert stick == (spin < 10)  # both regimes
+    t_hit = (0.3 + vz) / -G
+    (t, kind, after), *_ = events(traj)
+    assert (kind, after) == (sj.ContactEvent.IMPACT, sj.Mode.FLYING)
+    np.testing.assert_allclose(t, t_hit, rtol=1e-10)
+    flight = np.asarray(traj.t) > t_hit
+    later = np.argmax(flight)  # the first sample of the rebound's flight
+    dt = float(traj.t[later] - t_hit)
+    np.testing.assert_allclose(traj.ys[later, 3:6], v_after - [0, 0, G * dt], rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(traj.ys[later, 6:9], w_after, rtol=1e-9, atol=1e-9)
+
+
+def _towards_the_hill(v0):
+    """Rolling up the hill at the origin from x = -2.5, y = 0.4 at v0 along x (a RollingBall
+    state): it lifts off on the way over."""
+    return jnp.array([-2.5, v0, 0.4, 0.0, 0.0])
+
+
+def test_lift_off_from_a_hill_is_rolling_balls_then_a_parabola_to_the_landing():
+    rolling = sj.RollingBall(HILL_FIELD, K, G, radius=R, rolling="marble")
+    contact = ball(HILL_FIELD)
+    start = _towards_the_hill(2.0)
+    roll = sj.simulate(rolling, start, 4.0, num_points=POINTS)
+    assert roll.status == sj.Status.LIFTOFF
+    traj = run(contact, contact.from_rolling(start), 4.0)
+    (t_lift, kind, _), (t_land, land, _), *_ = events(traj)
+    assert (kind, land) == (sj.ContactEvent.LIFTOFF, sj.ContactEvent.IMPACT)
+    np.testing.assert_allclose(t_lift, roll.t_end, rtol=1e-9)
+    np.testing.assert_allclose(traj.ys[traj.t < t_lift][:, :3], roll.position[traj.t < t_lift],
+                               atol=1e-9)  # fmt: skip
+    lift = np.asarray(contact.from_rolling(roll.y_end))
+    in_flight = np.asarray((traj.t > t_lift) & (traj.t < t_land))
+    dt = np.asarray(traj.t)[in_flight] - t_lift
+    parabola = lift[:3] + np.outer(dt, lift[3:6]) - 0.5 * G * np.outer(dt**2, [0, 0, 1])
+    np.testing.assert_allclose(np.asarray(traj.ys)[in_flight, :3], parabola, atol=1e-9)
+
+    def distance(t):  # the ballistic centre's distance to the surface, minus the radius
+        c = lift[:3] + lift[3:6] * (t - t_lift) - 0.5 * G * np.array([0, 0, 1]) * (t - t_lift) ** 2
+        f = HILLS[0]
+        nearest = minimize(lambda p: np.sum((c - [p[0], p[1], f(*p)]) ** 2), c[:2],
+                           method="BFGS", options={"gtol": 1e-14})  # fmt: skip
+        return np.sqrt(nearest.fun) - R
+
+    grid = np.linspace(t_lift + 1e-3, t_land + 0.05, 200)
+    first = next(t for t in grid if distance(t) < 0)
+    np.testing.assert_allclose(t_land, brentq(distance, first - np.diff(grid)[0], first,
+                                              xtol=1e-14), rtol=1e-8)  # fmt: skip
+
+
+@pytest.mark.parametrize("rolling", ["marble", "rubber"])
+def test_unbounded_friction_without_lift_off_is_rolling_balls_path(rolling):
+    field = surface(bowl=0.3, hill=0.05, wx=2.0, wy=1.0)
+    state = [0.8, 0.1, -0.3, 0.9] + ([0.07] if rolling == "marble" else [])
+    roll = sj.simulate(sj.RollingBall(field, K, G, radius=R, rolling=rolling), jnp.array(state),
+                       3.0, num_points=POINTS)  # fmt: skip
+    contact = sj.ContactBall(field, radius=R, k=K, g=G, rolling=rolling)
+    traj = run(contact, contact.from_rolling(jnp.array(state)), 3.0)
+    assert roll.status == traj.status == sj.Status.SUCCESS and events(traj) == []
+    assert set(np.asarray(traj.mode)) == {sj.Mode.ROLLING}
+    np.testing.assert_allclose(traj.position, roll.position, atol=1e-9)
+    np.testing.assert_allclose(traj.contact, roll.contact, atol=1e-9)
+    np.testing.assert_allclose(traj.ys, contact.from_rolling(roll.ys), atol=1e-9)
+    np.testing.assert_allclose(traj.normal_force, roll.normal_force, rtol=1e-8, atol=1e-10)
+
+
+def test_every_transition_matches_the_independent_reference():
+    ref = hills_run()
+    model = ball(HILL_FIELD, mu_static=0.35, mu_kinetic=0.25, restitution=0.5,
+                 landing_speed=0.05)  # fmt: skip
+    start = rolling_start(HILLS, -2.5, 0.4, 2.0, 0.0)
+    traj = sj.simulate(model, start, 5.0, ts=ref.t, rtol=1e-12, atol=1e-12)
+    got = events(traj)
+    assert [(k, m) for _, k, m in got] == [(KINDS[e.kind], MODES[e.mode_after]) for e in ref.events]
+    np.testing.assert_allclose([t for t, _, _ in got], [e.t for e in ref.events], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(traj.ys, ref.y, atol=1e-8)
+    np.testing.assert_array_equal(np.asarray(traj.mode), [MODES[m] for m in ref.mode])
+    total = np.asarray(traj.energy + traj.energy_lost)
+    np.testing.assert_allclose(total, total[0], rtol=1e-9)
+    assert traj.energy_lost[-1] > 0.1 * total[0]
+
+
+def test_rubber_grip_stops_the_spin_about_the_normal_and_counts_its_energy():
+    v0, mu_k, spin = 1.0, 0.3, 2.0
+    start = [0, 0, R, v0, 0, 0, 0, 0, spin]
+    traj = run(ball(mu_static=0.5, mu_kinetic=mu_k, rolling="rubber"), start, 1.5)
+    ref = reference(*_plane(), start, 1.5, radius=R, k=K, mu_s=0.5, mu_k=mu_k, rolling="rubber",
+                    ts=np.asarray(traj.t))  # fmt: skip
+    np.testing.assert_allclose(events(traj)[0][0], ref.events[0].t, atol=1e-10)
+    np.testing.assert_allclose(traj.y_end[8], 0.0, atol=1e-12)
+    spin_lost = K * R**2 * spin**2 / 2
+    np.testing.assert_allclose(traj.energy_lost[-1], v0**2 * K / (2 * (1 + K)) + spin_lost,
+                               rtol=1e-10)  # fmt: skip
+
+
+def _plane():
+    return (lambda x, y: 0.0, lambda x, y: np.zeros(2), lambda x, y: np.zeros((2, 2)))
+
+
+def test_event_times_are_differentiable():
+    h, v0, mu_k = 0.5, 1.0, 0.3
+
+    def first_impact(gap):
+        y0 = jnp.array([0, 0, R, 0, 0, 0, 0, 0, 0]).at[2].add(gap)
+        return run(ball(mu_static=0.5), y0, 1.5).contact_events.t[0]
+
+    def grip_time(mu):
+        return run(ball(mu_static=0.5, mu_kinetic=mu), [0, 0, R, v0, 0, 0, 0, 0, 0], 1.5)\
+            .contact_events.t[0]  # fmt: skip
+
+    t1, t_star = np.sqrt(2 * h / G), K * v0 / ((1 + K) * mu_k * G)
+    for fn, x, exact in ((first_impact, h, 1 / (G * t1)), (grip_time, mu_k, -t_star / mu_k)):
+        grad = float(jax.grad(fn)(x))
+        np.testing.assert_allclose(grad, exact, rtol=1e-7)
+        step = 1e-5
+        np.testing.assert_allclose((fn(x + step) - fn(x - step)) / (2 * step), exact, rtol=1e-6)
+
+
+def test_a_batch_in_different_modes_gives_each_row_its_own_solve():
+    model = ball(mu_static=0.5, restitution=0.5, landing_speed=0.05)
+    rows = jnp.array([[0, 0, R + 0.3, 0.2, 0, 0, 0, 0, 0],  # flies, bounces
+                      [0, 0, R, 1.0, 0, 0, 0, 0, 0],  # slides, grips
+                      [0, 0, R, 0.5, 0, 0, 0, 5.0, 0]])  # rolls  # fmt: skip
+    batch = run(model, rows, 2.0)
+    for i, row in enumerate(rows):
+        one = run(model, row, 2.0)
+        np.testing.assert_array_equal(batch.ys[i], one.ys)
+        np.testing.assert_array_equal(batch.contact_events.t[i], one.contact_events.t)
+    assert set(np.asarray(batch.mode[:, 0])) == {sj.Mode.FLYING, sj.Mode.SLIDING, sj.Mode.ROLLING}
+
+
+def test_bad_values_are_value_errors_naming_the_argument():
+    start = jnp.array([0, 0, R, 1, 0, 0, 0, 0, 0])
+    for options, match in (
+        (dict(mu_static=-0.1), "mu_static"),
+        (dict(mu_static=0.2, mu_kinetic=0.3), "mu_kinetic"),
+        (dict(restitution=1.5), "restitution"),
+        (dict(mu_kinetic=0.3), "mu_kinetic"),
+        (dict(drag=sj.PowerSeriesDrag([0.1])), "drag"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            ball(**options)
+    with pytest.raises(ValueError, match="radius"):
+        sj.ContactBall(PLANE, radius=0.0)
+    with pytest.raises(ValueError, match="not a valid initial state"):
+        run(ball(), start.at[2].set(R / 2), 1.0)  # inside the surface
+    with pytest.raises(ValueError, match="not a valid initial state"):
+        run(ball(), start.at[5].set(-1.0), 1.0)  # touching and moving into it
+
+
+def test_from_rolling_puts_the_centre_over_the_contact_with_the_rolling_spin():
+    model = ball(surface(bowl=0.3))
+    y = np.asarray(model.from_rolling(jnp.array([0.5, 0.2, 0.0, 0.1, 0.3])))
+    p = np.array([0.5, 0.0, 0.15 * 0.25])
+    n = np.array([-0.15, 0.0, 1.0]) / np.sqrt(1 + 0.15**2)
+    np.testing.assert_allclose(y[:3], p + R * n, atol=1e-14)
+    slip = y[3:6] - R * np.cross(y[6:9], n)
+    np.testing.assert_allclose(slip, 0.0, atol=1e-14)
+    np.testing.assert_allclose(R * y[6:9] @ n, 0.3, atol=1e-14)
