@@ -60,4 +60,5 @@ nav:
       - Beyond the paper: notebooks/06_beyond_the_paper.ipynb
       - Rubber or marble?: notebooks/07_rubber_or_marble.ipynb
       - The rotating saddle trap: notebooks/08_rotating_saddle_trap.ipynb
+      - After the lift-off: notebooks/09_after_the_liftoff.ipynb
   - Changelog: changelog.md

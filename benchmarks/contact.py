@@ -73,8 +73,8 @@ def hill_starts(rows: int) -> np.ndarray:
 def landscape() -> dict:
     model = sj.ContactBall(HILL_FIELD, radius=R, k=K, **LAWS)
     y0s = hill_starts(ROWS)
-    seconds, result = timed(lambda: sj.sweep(model, y0s, T1, progress=False, num_points=POINTS,
-                                             chunk_size=min(ROWS, 1024)).summaries["num_steps"])  # fmt: skip
+    options = dict(progress=False, num_points=POINTS, chunk_size=min(ROWS, 1024))
+    seconds, result = timed(lambda: sj.sweep(model, y0s, T1, **options).summaries["num_steps"])
     steps = np.asarray(result)
     some = y0s[:REFERENCE_ROWS]
     start = time.perf_counter()
@@ -123,7 +123,11 @@ def per_mode() -> dict:
         seconds, traj = timed(lambda m=model, y=y0s: sj.simulate(m, y, 1.0, num_points=POINTS))
         assert set(np.unique(np.asarray(traj.mode))) <= {int(sj.Mode[mode.upper()]), -1}
         steps = int(np.sum(np.asarray(traj.num_steps)))
-        out[mode] = {"rows": len(y0s), "steps": steps, "microseconds_per_step": 1e6 * seconds / steps}
+        out[mode] = {
+            "rows": len(y0s),
+            "steps": steps,
+            "microseconds_per_step": 1e6 * seconds / steps,
+        }
     return out
 
 
@@ -133,8 +137,10 @@ def rolling_vs_rolling_ball() -> dict:
     starts = np.asarray(jax.vmap(lambda y: model.start(y)[1][:4])(jnp.asarray(y0s)))
     ours, traj = timed(lambda: sj.sweep(model, y0s, 3.0, progress=False, num_points=POINTS)
                        .summaries["num_steps"])  # fmt: skip
-    theirs, their_steps = timed(lambda: sj.sweep(rolling, starts, 3.0, progress=False,
-                                                 num_points=POINTS).summaries["num_steps"])  # fmt: skip
+    options = dict(progress=False, num_points=POINTS)
+    theirs, their_steps = timed(
+        lambda: sj.sweep(rolling, starts, 3.0, **options).summaries["num_steps"]
+    )
     return {
         "rows": len(y0s), "contact_ball_seconds": ours, "rolling_ball_seconds": theirs,
         "ratio": ours / theirs, "goal": 1.3,
@@ -143,8 +149,8 @@ def rolling_vs_rolling_ball() -> dict:
 
 
 def main() -> None:
-    report = {"device": str(jax.devices()[0]), "per_mode": per_mode(),
-              "rolling_vs_rolling_ball": rolling_vs_rolling_ball(), "landscape": landscape()}  # fmt: skip
+    report = {"device": str(jax.devices()[0]), "per_mode": per_mode()}
+    report |= {"rolling_vs_rolling_ball": rolling_vs_rolling_ball(), "landscape": landscape()}
     print(json.dumps(report))
 
 

@@ -1,7 +1,7 @@
 """Matplotlib figures: the paper's figure types, the effective potential, sweeps, fits, animations.
 
-The implementation lives in `spherejax._plot` (figures, contact, sweep_map, animation, units); this module
-re-exports it."""
+The implementation lives in `spherejax._plot` (figures, contact, sweep_map, animation, units);
+this module re-exports it."""
 
 from ._plot.animation import animate as animate
 from ._plot.contact import contact_modes as contact_modes

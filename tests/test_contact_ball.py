@@ -5,6 +5,7 @@ shares no code with the library. Every solve here uses one surface function and 
 that the solves share their compiled programs.
 """
 
+import diffrax
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -232,22 +233,30 @@ def _plane():
 
 
 def test_event_times_are_differentiable():
-    h, v0, mu_k = 0.5, 1.0, 0.3
+    """d t1/d h = 1/(g t1) and d t*/d mu_k = -t*/mu_k, forward mode through simulate.
 
-    def first_impact(gap):
-        y0 = jnp.array([0, 0, R, 0, 0, 0, 0, 0, 0]).at[2].add(gap)
-        return run(ball(mu_static=0.5), y0, 1.5).contact_events.t[0]
+    A ball dropped from a gap h with speed v0 along x and no spin: the sliding impulse at the
+    impact and the sliding after it stop the slip at t* = k v0 / ((1 + k) mu_k g) whatever h
+    (docs/contact-modes.md), so one solve gives both event times."""
+    h, v0, mu_k = 0.5, 0.8, 0.08
 
-    def grip_time(mu):
-        return run(ball(mu_static=0.5, mu_kinetic=mu), [0, 0, R, v0, 0, 0, 0, 0, 0], 1.5)\
-            .contact_events.t[0]  # fmt: skip
+    def event_times(gap, mu):
+        y0 = jnp.array([0, 0, R, v0, 0, 0, 0, 0, 0]).at[2].add(gap)
+        model = ball(mu_static=0.1, mu_kinetic=mu)
+        return run(model, y0, 4.0, adjoint=diffrax.ForwardMode()).contact_events.t[:2]
 
     t1, t_star = np.sqrt(2 * h / G), K * v0 / ((1 + K) * mu_k * G)
-    for fn, x, exact in ((first_impact, h, 1 / (G * t1)), (grip_time, mu_k, -t_star / mu_k)):
-        grad = float(jax.grad(fn)(x))
-        np.testing.assert_allclose(grad, exact, rtol=1e-7)
-        step = 1e-5
-        np.testing.assert_allclose((fn(x + step) - fn(x - step)) / (2 * step), exact, rtol=1e-6)
+    np.testing.assert_allclose(event_times(h, mu_k), [t1, t_star], rtol=1e-10)
+    by_gap, by_mu = jax.jacfwd(event_times, argnums=(0, 1))(h, mu_k)
+    np.testing.assert_allclose(by_gap, [1 / (G * t1), 0.0], rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(by_mu, [0.0, -t_star / mu_k], rtol=1e-8, atol=1e-10)
+    step = 1e-5
+    for argnum, exact in ((0, by_gap), (1, by_mu)):
+        up, down = [h, mu_k], [h, mu_k]
+        up[argnum] += step
+        down[argnum] -= step
+        central = (np.asarray(event_times(*up)) - np.asarray(event_times(*down))) / (2 * step)
+        np.testing.assert_allclose(central, exact, rtol=1e-6, atol=1e-7)
 
 
 def test_a_batch_in_different_modes_gives_each_row_its_own_solve():

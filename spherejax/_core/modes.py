@@ -28,9 +28,3 @@ MODE_ATTRS = {
     "flag_meanings": " ".join(mode.name for mode in Mode),
 }
 """CF-style attributes that name the mode codes in an export."""
-EVENT_ATTRS = {
-    "long_name": "sj.ContactEvent of the transition (-1: none)",
-    "flag_values": [int(event) for event in ContactEvent],
-    "flag_meanings": " ".join(event.name for event in ContactEvent),
-}
-"""CF-style attributes that name the transition codes in an export."""

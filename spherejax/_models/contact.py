@@ -21,8 +21,8 @@ from . import contact_mechanics as laws
 from . import rolling as _rolling
 from .abstract import AbstractHybridModel, relative_energy_change
 from .ball import RollingBall
-from .contact_segment import ContactSegment
 from .contact_geometry import LOST, contact_rates, energy, gap, lab_of, rolling_lab, speed_scale
+from .contact_segment import ContactSegment
 from .drag import AbstractDrag
 from .stops import BALL_VALIDITY_STOPS
 
@@ -118,7 +118,9 @@ class ContactBall(AbstractHybridModel):
             landing_speed = 1e-3 * jnp.sqrt(self.g * self.radius)
         self.landing_speed = jnp.asarray(landing_speed, dtype=float)
         if int(max_events) != max_events or int(max_events) < 1:
-            raise ValueError(f"ContactBall: max_events must be a positive integer, got {max_events}.")
+            raise ValueError(
+                f"ContactBall: max_events must be a positive integer, got {max_events}."
+            )
         self.max_events = int(max_events)
 
     def __check_init__(self):
@@ -193,9 +195,12 @@ class ContactBall(AbstractHybridModel):
 
     def parameter_units(self) -> dict[str, str]:
         surface = {f"surface.{path}": unit for path, unit in self.surface.parameter_units().items()}
-        own = _rolling.PARAMETER_UNITS | CONTACT_PARAMETER_UNITS
-        return surface | {name: unit for name, unit in own.items()
-                          if getattr(self, name, None) is not None and name != "resistance_speed"}  # fmt: skip
+        unused = ("rolling_resistance", "resistance_speed")  # not modelled here
+        own = {name: unit for name, unit in _rolling.PARAMETER_UNITS.items() if name not in unused}
+        own |= CONTACT_PARAMETER_UNITS
+        return surface | {
+            name: unit for name, unit in own.items() if getattr(self, name) is not None
+        }
 
     def observable(self, name: str, y: Array) -> Scalar:
         if name not in self.observables:
@@ -241,7 +246,11 @@ class ContactBall(AbstractHybridModel):
         mode = jnp.where(flying, Mode.FLYING, entry[0])
         flown = jnp.concatenate([*lab, jnp.zeros(1)])
         state = jnp.where(flying, flown, entry[1])
-        return mode, state.at[LOST].set(energy(ball, lab) - energy(ball, lab_of(ball, state, mode))), entry[2]
+        return (
+            mode,
+            state.at[LOST].set(energy(ball, lab) - energy(ball, lab_of(ball, state, mode))),
+            entry[2],
+        )
 
     def touching(self, y: Array) -> tuple[Array, Array, Array]:
         """(inside or moving into the surface, flying, nearest point) of a state."""

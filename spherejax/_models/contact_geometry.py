@@ -98,7 +98,9 @@ def packed(ball, mode, q: Array, qdot: Array, lab: tuple, lost: Scalar) -> Array
     rolling = jnp.concatenate([contact, jnp.stack([normal_spin]), jnp.zeros(4)])
     sliding = jnp.concatenate([contact, spin, jnp.zeros(2)])
     flying = jnp.concatenate([centre, velocity, spin])
-    body = jnp.where(mode == Mode.ROLLING, rolling, jnp.where(mode == Mode.SLIDING, sliding, flying))
+    body = jnp.where(
+        mode == Mode.ROLLING, rolling, jnp.where(mode == Mode.SLIDING, sliding, flying)
+    )
     return jnp.append(body, lost)
 
 

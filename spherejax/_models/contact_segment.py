@@ -18,7 +18,7 @@ from .._core.status import Status
 from .._core.types import Array, Scalar
 from . import contact_mechanics as laws
 from .contact_geometry import LOST, contact_rates, gap, lab_of, packed, speed_scale
-from .stops import BALL_VALIDITY_STOPS, MAX_SLOPE, Stop
+from .stops import BALL_VALIDITY_STOPS, Stop
 
 SHIFT = 1e-11
 """A grip and an impact fire this far (of the speed and length scales) past their zero, so that
@@ -96,6 +96,8 @@ class ContactSegment(eqx.Module):
     def slip_margin(self, u: Array) -> Scalar:
         normal_force, friction = laws.contact_forces(self.model, self.in_mode(u, Mode.ROLLING))
         margin = self.model.mu_static * normal_force - safe_sqrt(friction @ friction)
+        # A point mass (k = 0) needs no friction: its margin mu_s N would only meet lift-off.
+        margin = jnp.where(self.model.k > 0, margin, 1.0)
         return _by_mode(self.mode, margin, 1.0, 1.0)
 
     def _surface_point(self, u: Array) -> Array:
@@ -117,7 +119,9 @@ class ContactSegment(eqx.Module):
 
 
 def _by_mode(mode, rolling, sliding, flying):
-    return jnp.where(mode == Mode.ROLLING, rolling, jnp.where(mode == Mode.SLIDING, sliding, flying))
+    return jnp.where(
+        mode == Mode.ROLLING, rolling, jnp.where(mode == Mode.SLIDING, sliding, flying)
+    )
 
 
 def _scales(model, lab: tuple, mode) -> Array:

@@ -15,8 +15,7 @@ import numpy as np
 
 from .._core.checks import concrete_values
 from .._core.status import Status
-from .._core.types import Array, ArrayLike, Float, Scalar
-from .._models.abstract import AbstractModel
+from .._core.types import Array, ArrayLike
 from .._models.stops import (
     DOMAIN_EDGE_STOP,
     EDGE_TOLERANCE,

@@ -107,7 +107,9 @@ def _advanced(carry, live, fired, out: SolveOutput, after, state_after, ts, tran
         record=record,
         count=count,
         steps=carry["steps"] + jnp.where(live, out.num_steps, 0),
-        status=jnp.where(ends, jnp.where(exhausted, Status.MAX_EVENTS, out.status), carry["status"]),
+        status=jnp.where(
+            ends, jnp.where(exhausted, Status.MAX_EVENTS, out.status), carry["status"]
+        ),
         stop_index=jnp.where(ends & ~exhausted, final_index, carry["stop_index"]),
         done=carry["done"] | ends,
     )
@@ -130,4 +132,3 @@ def _output(model, carry) -> SolveOutput:
         samples, carry["status"], carry["t"], carry["steps"], y_end, carry["stop_index"],
         dict(kept, energy_lost=lost),
     )  # fmt: skip
-

@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._caching.trace_cache import persistent_jit
-from .._core.modes import EVENT_ATTRS, MODE_ATTRS
+from .._core.modes import MODE_ATTRS
 from .._core.status import STATUS_ATTRS, Status
 from .._core.types import Array, Float, Int
 from .._models.abstract import AbstractModel, per_state
@@ -182,17 +182,23 @@ class Trajectory(eqx.Module):
 
     def observables(self) -> dict[str, np.ndarray]:
         """`t` and every quantity of `model.observables` as NumPy arrays ((T,) or (N, T))."""
-        sampled = {name: self.record[name] for name in ("mode", "energy_lost") if name in self.record}
-        return {"t": np.asarray(self.t)} | {
-            name: np.asarray(getattr(self, name)) for name in self.model.observables
-        } | {name: np.asarray(value) for name, value in sampled.items()}
+        sampled = {
+            name: self.record[name] for name in ("mode", "energy_lost") if name in self.record
+        }
+        return (
+            {"t": np.asarray(self.t)}
+            | {name: np.asarray(getattr(self, name)) for name in self.model.observables}
+            | {name: np.asarray(value) for name, value in sampled.items()}
+        )
 
     def to_xarray(self):
         """The samples as an `xarray.Dataset` (dimension `t`, and `trajectory` for a batch), with
         units and descriptions as attributes, the status per solve, and the model's parameters
         (by path; a parameter of more than one dimension, a height map's, flattened in C order
-        beside its `<path>.shape`) and the status message as attributes. `.to_dataframe()`
-        gives pandas."""
+        beside its `<path>.shape`) and the status message as attributes; a model with contact
+        modes adds each sample's `mode` and `energy_lost`, and its transitions as the attributes
+        `contact_events.t`, `.kind` and `.mode_after` (flattened beside `contact_events.shape`).
+        `.to_dataframe()` gives pandas."""
         import xarray as xr
 
         from .._models.params import get_parameter, parameter_paths
@@ -207,12 +213,11 @@ class Trajectory(eqx.Module):
         if "mode" in self.record:
             variables["mode"] = (dims, np.asarray(self.mode, dtype=np.int8), MODE_ATTRS)
             lost = "work of sliding friction and impacts so far; energy + energy_lost is constant"
-            variables["energy_lost"] = (dims, data["energy_lost"], {"units": "J", "long_name": lost})
-            events = self.contact_events
-            variables["event_t"] = (per_solve + ("event",), np.asarray(events.t), {"units": "s"})
-            for name, codes, attrs in (("event_kind", events.kind, EVENT_ATTRS),
-                                       ("event_mode_after", events.mode_after, MODE_ATTRS)):  # fmt: skip
-                variables[name] = (per_solve + ("event",), np.asarray(codes, np.int8), attrs)
+            variables["energy_lost"] = (
+                dims,
+                data["energy_lost"],
+                {"units": "J", "long_name": lost},
+            )
         variables["status"] = (per_solve, np.asarray(self.status, dtype=np.int32), STATUS_ATTRS)
         variables["t_end"] = (per_solve, np.asarray(self.t_end), {"units": "s"})
         variables["num_steps"] = (per_solve, np.asarray(self.num_steps, dtype=np.int32), {})
@@ -222,6 +227,12 @@ class Trajectory(eqx.Module):
             attrs[path] = value.ravel() if value.ndim > 1 else value  # netCDF: 1-D at most
             if value.ndim > 1:
                 attrs[f"{path}.shape"] = np.asarray(value.shape, dtype=np.int64)
+        if "mode" in self.record:  # the transitions, beside the samples (netCDF: 1-D at most)
+            events = self.contact_events
+            for name, value in (("t", events.t), ("kind", events.kind),
+                                ("mode_after", events.mode_after)):  # fmt: skip
+                attrs[f"contact_events.{name}"] = np.asarray(value).ravel()
+            attrs["contact_events.shape"] = np.asarray(np.shape(events.t), dtype=np.int64)
         coords = {"t": ("t", data["t"], {"units": "s", "long_name": "time"})}
         return xr.Dataset(variables, coords=coords, attrs=attrs)
 
