@@ -243,7 +243,8 @@ def test_event_times_are_differentiable():
     def event_times(gap, mu):
         y0 = jnp.array([0, 0, R, v0, 0, 0, 0, 0, 0]).at[2].add(gap)
         model = ball(mu_static=0.1, mu_kinetic=mu)
-        return run(model, y0, 4.0, adjoint=diffrax.ForwardMode()).contact_events.t[:2]
+        traj = run(model, y0, 4.0, adjoint=diffrax.ForwardMode(), rtol=1e-12, atol=1e-12)
+        return traj.contact_events.t[:2]
 
     t1, t_star = np.sqrt(2 * h / G), K * v0 / ((1 + K) * mu_k * G)
     np.testing.assert_allclose(event_times(h, mu_k), [t1, t_star], rtol=1e-10)

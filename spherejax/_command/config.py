@@ -192,7 +192,7 @@ def _check_kind(path, data: dict, kind: str) -> None:
             f'{path}: sphere.radius needs a ball model: set [surface] kind = "revolution" '
             '(the "power" kind is the paper\'s point contact)'
         )
-    from .._models.contact import STATE_NAMES
+    from .._models.contact_geometry import STATE_NAMES
     from .._models.rolling import state_names
 
     coordinates = ("rho", "rhodot", "phi", "phidot") if polar else ("x", "xdot", "y", "ydot")

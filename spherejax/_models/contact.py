@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 
 from .._core.checks import check_parameter, concrete_values, safe_sqrt
-from .._core.modes import ContactEvent, Mode
+from .._core.modes import Mode
 from .._core.status import OUTCOME_WORDS, Status
 from .._core.types import Array, ArrayLike, Bool, Float, Scalar
 from .._surfaces.height_field import AbstractHeightField, Revolution
@@ -21,36 +21,21 @@ from . import contact_mechanics as laws
 from . import rolling as _rolling
 from .abstract import AbstractHybridModel, relative_energy_change
 from .ball import RollingBall
-from .contact_geometry import LOST, contact_rates, energy, gap, lab_of, rolling_lab, speed_scale
+from .contact_geometry import (
+    CONTACT_OBSERVABLES,
+    LOST,
+    STATE_NAMES,
+    contact_rates,
+    energy,
+    gap,
+    lab_of,
+    rolling_lab,
+    speed_scale,
+)
 from .contact_segment import ContactSegment
 from .drag import AbstractDrag
 from .stops import BALL_VALIDITY_STOPS
 
-STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz")
-CONTACT_OBSERVABLES = {
-    "x": ("m", "x of the ball's centre"),
-    "y": ("m", "y of the ball's centre"),
-    "z": ("m", "height of the ball's centre"),
-    "vx": ("m/s", "x velocity of the centre"),
-    "vy": ("m/s", "y velocity of the centre"),
-    "vz": ("m/s", "z velocity of the centre"),
-    "wx": ("rad/s", "x angular velocity"),
-    "wy": ("rad/s", "y angular velocity"),
-    "wz": ("rad/s", "z angular velocity"),
-    "contact_x": ("m", "x of the surface point nearest the centre"),
-    "contact_y": ("m", "y of the surface point nearest the centre"),
-    "contact_z": ("m", "height of the surface point nearest the centre"),
-    "gap": ("m", "distance from the surface to the ball (0 in contact)"),
-    "speed": ("m/s", "speed |v| of the centre"),
-    "kinetic_energy": ("J", "kinetic energy m |v|^2 / 2 + k m r^2 |w|^2 / 2"),
-    "potential_energy": ("J", "potential energy m g z of the centre"),
-    "energy": ("J", "mechanical energy E = T + V"),
-    "angular_momentum": ("kg m^2/s", "L_z = m (x v_y - y v_x) + k m r^2 w_z"),
-    "normal_force": ("N", "normal force of the mode the state is in (0 in flight)"),
-    "friction_force": ("N", "tangential contact force: what rolling needs, or mu_k N sliding"),
-}
-"""Every sampled quantity of a ContactBall's Trajectory: name -> (units, description); the
-trajectory adds each sample's `mode` and the `energy_lost` so far."""
 CONTACT_PARAMETER_UNITS = {
     "radius": "m", "mu_kinetic": "1", "restitution": "1", "landing_speed": "m/s",
 }  # fmt: skip
@@ -371,22 +356,13 @@ class ContactBall(AbstractHybridModel):
         orbital = self.m * (y[0] * y[4] - y[1] * y[3])
         return orbital + self.k * self.m * self.radius**2 * y[8]
 
-    def _forces(self, y: Array) -> tuple[Scalar, Scalar]:
-        """(N, |friction|) of the mode a start at y enters."""
-        mode, u, anchor = self.start(y)
-        rolling_n, friction = laws.contact_forces(self, u)
-        sliding_n = laws.sliding_parts(self, u, anchor)[0]
-        normal = jnp.where(mode == Mode.ROLLING, rolling_n, sliding_n)
-        needed = jnp.where(mode == Mode.ROLLING, safe_sqrt(friction @ friction),
-                           laws.kinetic(self) * sliding_n)  # fmt: skip
-        flying = mode == Mode.FLYING
-        return jnp.where(flying, 0.0, normal), jnp.where(flying, 0.0, needed)
-
     def normal_force(self, y: Array) -> Scalar:
-        return self._forces(y)[0]
+        """N of the mode a start at y enters (0 in flight)."""
+        return laws.forces_at(self, *self.start(y))[0]
 
     def friction_force(self, y: Array) -> Scalar:
-        return self._forces(y)[1]
+        """The friction rolling needs, or mu_k N sliding (0 in flight)."""
+        return laws.forces_at(self, *self.start(y))[1]
 
     def summaries(self, y0: Array, states: Float[Array, "T d"]) -> dict[str, Scalar]:
         """rho_min, rho_max (the centre's distance from the vertical axis), z_min (of the centre)
@@ -404,19 +380,8 @@ class ContactBall(AbstractHybridModel):
 
     def record_summaries(self, record: dict) -> dict[str, Scalar]:
         """The number of impacts, and the time and centre (x, y) of the first lift-off and of the
-        first landing after it (NaN where there is none)."""
-        kinds, times, states = record["event_kind"], record["event_t"], record["event_state"]
-        lifts = kinds == ContactEvent.LIFTOFF
-        lifted = jnp.cumsum(lifts) > 0
-        landings = (kinds == ContactEvent.IMPACT) & lifted & ~lifts
-        out = {"impacts": jnp.sum(kinds == ContactEvent.IMPACT)}
-        for name, events in (("liftoff", lifts), ("landing", landings)):
-            first = jnp.argmax(events)
-            found = jnp.any(events)
-            out[f"first_{name}_t"] = jnp.where(found, times[first], jnp.nan)
-            out[f"first_{name}_x"] = jnp.where(found, states[first, 0], jnp.nan)
-            out[f"first_{name}_y"] = jnp.where(found, states[first, 1], jnp.nan)
-        return out
+        first landing after it (`contact_mechanics.transition_summaries`)."""
+        return laws.transition_summaries(record)
 
     def summary_units(self) -> dict[str, str]:
         events = {f"first_{name}_{axis}": unit for name in ("liftoff", "landing")

@@ -21,6 +21,32 @@ from .._core.checks import safe_sqrt
 from .._core.modes import Mode
 from .._core.types import Array, Float, Scalar
 
+STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz")
+CONTACT_OBSERVABLES = {
+    "x": ("m", "x of the ball's centre"),
+    "y": ("m", "y of the ball's centre"),
+    "z": ("m", "height of the ball's centre"),
+    "vx": ("m/s", "x velocity of the centre"),
+    "vy": ("m/s", "y velocity of the centre"),
+    "vz": ("m/s", "z velocity of the centre"),
+    "wx": ("rad/s", "x angular velocity"),
+    "wy": ("rad/s", "y angular velocity"),
+    "wz": ("rad/s", "z angular velocity"),
+    "contact_x": ("m", "x of the surface point nearest the centre"),
+    "contact_y": ("m", "y of the surface point nearest the centre"),
+    "contact_z": ("m", "height of the surface point nearest the centre"),
+    "gap": ("m", "distance from the surface to the ball (0 in contact)"),
+    "speed": ("m/s", "speed |v| of the centre"),
+    "kinetic_energy": ("J", "kinetic energy m |v|^2 / 2 + k m r^2 |w|^2 / 2"),
+    "potential_energy": ("J", "potential energy m g z of the centre"),
+    "energy": ("J", "mechanical energy E = T + V"),
+    "angular_momentum": ("kg m^2/s", "L_z = m (x v_y - y v_x) + k m r^2 w_z"),
+    "normal_force": ("N", "normal force of the mode the state is in (0 in flight)"),
+    "friction_force": ("N", "tangential contact force: what rolling needs, or mu_k N sliding"),
+}
+"""Every sampled quantity of a ContactBall's Trajectory: name -> (units, description); the
+trajectory adds each sample's `mode` and the `energy_lost` so far."""
+
 SOLVER_DIM = 10
 """The length of the vector every mode's coordinates are packed into."""
 LOST = 9

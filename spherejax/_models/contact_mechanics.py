@@ -213,3 +213,31 @@ def _where(flag, a: tuple, b: tuple) -> tuple:
 LIFTOFF_STOP, GRIP_STOP, IMPACT_STOP, SLIP_STOP = range(4)
 """The transition stops' order in a segment's stops (slip last, absent under unbounded
 friction)."""
+
+
+def forces_at(model, mode, u: Array, anchor: Array) -> tuple[Scalar, Scalar]:
+    """(N, the tangential contact force's size) of a packed state in `mode`: the friction
+    rolling needs, mu_k N sliding, (0, 0) in flight."""
+    rolling_force, friction = contact_forces(model, u)
+    sliding_force = sliding_parts(model, u, anchor)[0]
+    normal = jnp.where(mode == Mode.ROLLING, rolling_force, sliding_force)
+    needed = jnp.where(
+        mode == Mode.ROLLING, safe_sqrt(friction @ friction), kinetic(model) * sliding_force
+    )
+    flying = mode == Mode.FLYING
+    return jnp.where(flying, 0.0, normal), jnp.where(flying, 0.0, needed)
+
+
+def transition_summaries(record: dict) -> dict[str, Scalar]:
+    """From a solve's record: the number of impacts, and the time and centre (x, y) of the first
+    lift-off and of the first landing after it (NaN where there is none)."""
+    kinds, times, states = record["event_kind"], record["event_t"], record["event_state"]
+    lifts = kinds == ContactEvent.LIFTOFF
+    landings = (kinds == ContactEvent.IMPACT) & (jnp.cumsum(lifts) > 0)
+    out = {"impacts": jnp.sum(kinds == ContactEvent.IMPACT)}
+    for name, events in (("liftoff", lifts), ("landing", landings)):
+        first, found = jnp.argmax(events), jnp.any(events)
+        out[f"first_{name}_t"] = jnp.where(found, times[first], jnp.nan)
+        out[f"first_{name}_x"] = jnp.where(found, states[first, 0], jnp.nan)
+        out[f"first_{name}_y"] = jnp.where(found, states[first, 1], jnp.nan)
+    return out
