@@ -3,7 +3,8 @@
 A matrix over model kinds (the polar rubber and marble models, RollingBall on a HeightField, a
 Paraboloid, a Revolution and a GridSurface, rubber and marble, radius 0 and > 0, a Rotating
 surface, and a ContactBall that falls and bounces) and consumers (each figure of
-spherejax.plot, to_xarray with .to_netcdf and .to_dataframe, `simulate --out .csv/.npz/.nc`, outcome_counts, sweep_map, fit_diagnostics).
+spherejax.plot, to_xarray with .to_netcdf and .to_dataframe, `simulate --out .csv/.npz/.nc`,
+outcome_counts, sweep_map, fit_diagnostics).
 Each call produces its output or raises a ValueError naming the model it needs. One short solve
 and one tiny sweep per model, computed once and shared by every consumer.
 """
