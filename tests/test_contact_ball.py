@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from contact_reference import simulate as reference
 from scipy.optimize import brentq, minimize
-from test_contact_reference import HILLS, hills_run, rolling_start
+from test_contact_reference import HILLS, hills_run, impact_closed_form, rolling_start
 
 import spherejax as sj
 
@@ -114,25 +114,13 @@ def test_incline_rolls_below_the_critical_angle_and_slides_above(ratio):
     np.testing.assert_allclose(traj.y_end[6:9], [0, spin, 0], atol=1e-9)
 
 
-def _impact_closed_form(v, w, e, mu_s, mu_k):
-    """(v, w) after an impact on z = 0 (docs/contact-modes.md (d)), and whether it sticks."""
-    jn = (1 + e) * -v[2]
-    slip = np.array([v[0] - R * w[1], v[1] + R * w[0]])
-    jt = -K * slip / (1 + K)
-    stick = np.linalg.norm(jt) <= mu_s * jn
-    if not stick:
-        jt = -mu_k * jn * slip / np.linalg.norm(slip)
-    v_after = np.array([v[0] + jt[0], v[1] + jt[1], -e * v[2]])
-    return v_after, w + np.array([jt[1], -jt[0], 0.0]) / (K * R), stick
-
-
 @pytest.mark.parametrize("spin", [2.0, 40.0])
 def test_oblique_impact_with_spin_sticks_or_slides(spin):
     e, mu_s, mu_k, h, T = 0.6, 0.3, 0.2, 0.21, 0.5
     start = np.array([0, 0, R + h, 0.5, -0.2, -0.3, 0.4 * spin, spin, 0.3])
     traj = run(ball(mu_static=mu_s, mu_kinetic=mu_k, restitution=e), start, T)
     vz = -np.sqrt(0.3**2 + 2 * G * h)
-    v_after, w_after, stick = _impact_closed_form(np.array([0.5, -0.2, vz]), start[6:9], e,
+    v_after, w_after, stick = impact_closed_form(np.array([0.5, -0.2, vz]), start[6:9], e,
                                                   mu_s, mu_k)  # fmt: skip
     assert stick == (spin < 10)  # both regimes
     t_hit = (0.3 + vz) / -G

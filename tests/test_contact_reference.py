@@ -141,7 +141,7 @@ def test_incline_rolls_below_the_critical_angle_and_slides_above(rolling, ratio)
     np.testing.assert_allclose(res.y_end[6:9], [0, spin, 0], atol=1e-10)
 
 
-def _impact_closed_form(v, w, e, mu_s, mu_k):
+def impact_closed_form(v, w, e, mu_s, mu_k):
     """Post-impact (v, w) on the plane z = 0 for a ball arriving with v (v_z < 0) and w."""
     jn = (1 + e) * -v[2]
     slip = np.array([v[0] - R * w[1], v[1] + R * w[0]])
@@ -159,7 +159,7 @@ def test_oblique_impact_with_spin(spin):
     start = np.array([0, 0, R + h, 0.5, -0.2, -0.3, 0.4 * spin, spin, 0.3])
     res = simulate(*plane(), start, 0.5, radius=R, k=K, mu_s=mu_s, mu_k=mu_k, e=e, max_events=1)
     vz = -np.sqrt(0.3**2 + 2 * G * h)
-    v_after, w_after, stick = _impact_closed_form(
+    v_after, w_after, stick = impact_closed_form(
         np.array([0.5, -0.2, vz]), start[6:9], e, mu_s, mu_k
     )
     assert stick == (spin < 10)  # both regimes are exercised

@@ -29,6 +29,7 @@ from .contact_geometry import (
     energy,
     gap,
     lab_of,
+    length_and_speed,
     rolling_lab,
     speed_scale,
 )
@@ -226,7 +227,7 @@ class ContactBall(AbstractHybridModel):
         away from it, otherwise put in contact (`contact_mechanics.enter_contact`)."""
         ball = self.rolling_ball
         lab = self.lab(y)
-        entry = laws.enter_contact(self, lab, gap(ball, lab[0], lab[0][:2])[1], 0.0)
+        entry = laws.enter_contact(self, lab, lab[0][:2], 0.0)
         flying = self.touching(y)[1]
         mode = jnp.where(flying, Mode.FLYING, entry[0])
         flown = jnp.concatenate([*lab, jnp.zeros(1)])
@@ -269,9 +270,7 @@ class ContactBall(AbstractHybridModel):
     def natural_scales(self, y: Array) -> Float[Array, " d"]:
         """(L, L, L, V, V, V, V / r, V / r, V / r): L the centre's distance from the vertical
         axis (at least r), V the largest of the speeds and sqrt(g L)."""
-        centre, velocity, spin = self.lab(y)
-        length = jnp.maximum(jnp.hypot(centre[0], centre[1]), self.radius)
-        speed = jnp.maximum(speed_scale(self, velocity, spin), safe_sqrt(self.g * length))
+        length, speed = length_and_speed(self, self.lab(y))
         scales = jnp.concatenate([jnp.full(3, length), jnp.full(3, speed),
                                   jnp.full(3, speed / self.radius)])  # fmt: skip
         return jax.lax.stop_gradient(jnp.where(jnp.isfinite(scales), scales, 1.0))

@@ -140,6 +140,14 @@ def speed_scale(ball, velocity: Array, spin: Array) -> Scalar:
     return safe_sqrt(velocity @ velocity) + safe_sqrt(spin @ spin) + safe_sqrt(ball.g * ball.radius)
 
 
+def length_and_speed(ball, lab: tuple) -> tuple[Scalar, Scalar]:
+    """The scales of a lab state: L the centre's distance from the vertical axis (at least the
+    radius), V the largest of the speeds and sqrt(g L)."""
+    centre, velocity, spin = lab
+    length = jnp.maximum(jnp.hypot(centre[0], centre[1]), ball.radius)
+    return length, jnp.maximum(speed_scale(ball, velocity, spin), safe_sqrt(ball.g * length))
+
+
 def unit(vector: Array, fallback: Array) -> Array:
     """vector / |vector|, or `fallback` where the vector is 0."""
     size = safe_sqrt(vector @ vector)

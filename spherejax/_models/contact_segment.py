@@ -17,7 +17,7 @@ from .._core.modes import Mode
 from .._core.status import Status
 from .._core.types import Array, Scalar
 from . import contact_mechanics as laws
-from .contact_geometry import LOST, contact_rates, gap, lab_of, packed, speed_scale
+from .contact_geometry import LOST, contact_rates, gap, lab_of, length_and_speed, packed
 from .stops import BALL_VALIDITY_STOPS, Stop
 
 SHIFT = 1e-11
@@ -127,10 +127,8 @@ def _by_mode(mode, rolling, sliding, flying):
 def _scales(model, lab: tuple, mode) -> Array:
     """The packed state's scales: L the centre's distance from the vertical axis (at least the
     radius), V the largest of the speeds and sqrt(g L), E = m V^2 + m g (L + |z|)."""
-    centre, velocity, spin = lab
-    length = jnp.maximum(jnp.hypot(centre[0], centre[1]), model.radius)
-    speed = jnp.maximum(speed_scale(model, velocity, spin), safe_sqrt(model.g * length))
-    work = model.m * speed**2 + model.m * model.g * (length + jnp.abs(centre[2]))
+    length, speed = length_and_speed(model, lab)
+    work = model.m * speed**2 + model.m * model.g * (length + jnp.abs(lab[0][2]))
     length, speed, one = (jnp.full(3, v) for v in (length, speed, 1.0))
     contact = jnp.concatenate([length[:1], speed[:1], length[:1], speed[:1]])
     rolling = jnp.concatenate([contact, speed[:1], one, one[:1]])
