@@ -268,7 +268,8 @@ def test_bad_values_are_value_errors_naming_the_argument():
         (dict(mu_static=0.2, mu_kinetic=0.3), "mu_kinetic"),
         (dict(restitution=1.5), "restitution"),
         (dict(mu_kinetic=0.3), "mu_kinetic"),
-        (dict(drag=sj.PowerSeriesDrag([0.1])), "drag"),
+        (dict(drag=sj.PowerSeriesDrag([-0.1])), "drag"),
+        (dict(rolling_resistance=-0.1), "rolling_resistance"),
     ):
         with pytest.raises(ValueError, match=match):
             ball(**options)
@@ -289,3 +290,101 @@ def test_from_rolling_puts_the_centre_over_the_contact_with_the_rolling_spin():
     slip = y[3:6] - R * np.cross(y[6:9], n)
     np.testing.assert_allclose(slip, 0.0, atol=1e-14)
     np.testing.assert_allclose(R * y[6:9] @ n, 0.3, atol=1e-14)
+
+
+def test_the_gap_has_the_sign_of_the_distance_minus_the_radius_and_is_it_to_first_order():
+    """Against the distance minimised by scipy over the surface points within two radii of the
+    point below (the only ones a ball can touch): centres just above and below the offset
+    surface over the hill's steep flanks, and one high above the bowl."""
+    model, f = ball(HILL_FIELD), HILLS[0]
+    gap = jax.jit(jax.vmap(model.gap))
+    rng = np.random.default_rng(3)
+    contacts = rng.uniform(-2.5, 2.5, (40, 2))
+    rolling = np.stack([contacts[:, 0], 0 * contacts[:, 0], contacts[:, 1], 0 * contacts[:, 0]], 1)
+    on_offset = np.asarray(jax.vmap(model.from_rolling)(jnp.asarray(rolling)))[:, :3]
+    heights = rng.uniform(-0.02, 0.02, 40) * R
+    centres = on_offset + np.outer(heights, [0, 0, 1])
+    centres = np.vstack([centres, [0.3, 0.2, 1e3]])
+
+    def distance(c):
+        starts = c[:2] + R * np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]])
+        runs = [minimize(lambda p: np.sum((c - [p[0], p[1], f(*p)]) ** 2), s, method="BFGS",
+                         options={"gtol": 1e-14}) for s in starts]  # fmt: skip
+        return np.sqrt(min(r.fun for r in runs)) - R
+
+    ours = np.asarray(gap(jnp.asarray(np.hstack([centres, np.zeros((41, 6))]))))
+    exact = np.array([distance(c) for c in centres])
+    assert np.all(np.sign(ours) == np.sign(exact))
+    assert np.all(np.abs(ours - exact)[:-1] <= 0.1 * exact[:-1] ** 2)  # measured: 0.02 d^2
+    touching = np.asarray(gap(jnp.asarray(np.hstack([on_offset, np.zeros((40, 6))]))))
+    np.testing.assert_allclose(touching, 0.0, atol=1e-14)
+
+
+def test_a_ball_high_above_a_bowl_flies_a_parabola_in_a_few_steps():
+    """Far above a bowl the surface point nearest the centre is on a far-off circle: the impact
+    condition must not follow it (it once took thousands of steps for one second's flight)."""
+    y0 = np.array([0.3, 0.2, 1e3, 0.5, 0.2, 5.0, 1.0, -2.0, 3.0])
+    traj = run(ball(HILL_FIELD), y0, 1.0)
+    assert int(traj.num_steps) <= 10
+    assert events(traj) == [] and np.all(np.asarray(traj.mode) == sj.Mode.FLYING)
+    t = np.asarray(traj.t)[:, None]
+    parabola = y0[:3] + t * y0[3:6] - 0.5 * G * t**2 * np.array([0, 0, 1])
+    np.testing.assert_allclose(np.asarray(traj.ys)[:, :3], parabola, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(traj.ys)[:, 6:], np.tile(y0[6:], (POINTS, 1)))
+
+
+def dragged(field=PLANE, c1=0.0, c2=0.0, resistance=0.0, mu_static=0.5):
+    """A ball with drag c1 |v| + c2 |v|^2 and rolling resistance: one program for every test."""
+    return ball(field, drag=sj.PowerSeriesDrag([c1, c2]), rolling_resistance=resistance,
+                mu_static=mu_static, mu_kinetic=0.3, restitution=0.5)  # fmt: skip
+
+
+def test_a_flight_with_linear_drag_is_the_closed_form_and_the_energy_balances():
+    """With drag c |v| (m = 1): v = v0 e^(-ct) - g (1 - e^(-ct)) / c along z; then bounces, each
+    impact with its friction impulse on the spinning ball, with energy + energy_lost constant
+    throughout (to 4e-10 at rtol 1e-12, 1e-8 at the default 1e-10: the integration's error)."""
+    c, y0 = 0.2, np.array([0.0, 0.0, 2.0, 1.0, 0.5, 1.0, 3.0, -1.0, 2.0])
+    traj = run(dragged(c1=c), y0, 6.0, rtol=1e-12, atol=1e-12)
+    (t_land, kind, _), *rest = events(traj)
+    assert kind == sj.ContactEvent.IMPACT and rest
+    t = np.asarray(traj.t)[np.asarray(traj.t) < t_land][:, None]
+    decay = (1 - np.exp(-c * t)) / c
+    centre = y0[:3] + y0[3:6] * decay - G * np.array([0, 0, 1]) * (t - decay) / c
+    np.testing.assert_allclose(np.asarray(traj.ys)[: len(t), :3], centre, atol=1e-10)
+    total = np.asarray(traj.energy + traj.energy_lost)
+    np.testing.assert_allclose(total, total[0], rtol=1e-9)
+
+
+def test_a_billiard_ball_with_drag_grips_where_its_slip_vanishes():
+    """Sliding with drag c |v|: v = (v0 + mu g / c) e^(-ct) - mu g / c and r w = mu g t / k, so
+    the grip is at their crossing (brentq); then (1 + k) dv/dt = -c v."""
+    c, v0, mu_k = 0.2, 1.3, 0.3
+    traj = run(dragged(c1=c), [0, 0, R, v0, 0, 0, 0, 0, 0], 3.0)
+
+    def sliding_speed(t):
+        return (v0 + mu_k * G / c) * np.exp(-c * t) - mu_k * G / c
+
+    t_star = brentq(lambda t: sliding_speed(t) - mu_k * G * t / K, 0.0, 3.0, xtol=1e-15)
+    ((t, kind, after),) = events(traj)
+    assert (kind, after) == (sj.ContactEvent.GRIP, sj.Mode.ROLLING)
+    np.testing.assert_allclose(t, t_star, rtol=1e-9)
+    times = np.asarray(traj.t)
+    exact = np.where(times < t_star, sliding_speed(times),
+                     sliding_speed(t_star) * np.exp(-c * (times - t_star) / (1 + K)))  # fmt: skip
+    np.testing.assert_allclose(np.asarray(traj.ys)[:, 3], exact, atol=1e-9)
+
+
+def test_a_rolling_ball_with_drag_and_resistance_is_rolling_balls_path():
+    field = surface(bowl=0.3, hill=0.05, wx=2.0, wy=1.0)
+    drag, resistance = sj.PowerSeriesDrag([0.05, 0.02]), 0.01
+    state = jnp.array([0.8, 0.1, -0.3, 0.9, 0.07])
+    rolling = sj.RollingBall(field, K, G, 1.0, drag, radius=R, rolling="marble",
+                             rolling_resistance=resistance)  # fmt: skip
+    roll = sj.simulate(rolling, state, 3.0, num_points=POINTS)
+    contact = dragged(field, 0.05, 0.02, resistance, mu_static=5.0)
+    traj = run(contact, contact.from_rolling(state), 3.0)
+    assert roll.status == traj.status == sj.Status.SUCCESS and events(traj) == []
+    np.testing.assert_allclose(traj.ys, contact.from_rolling(roll.ys), atol=1e-9)
+    lost = np.asarray(roll.energy[0] - roll.energy)
+    assert lost[-1] > 0.01 * abs(roll.energy[0])
+    np.testing.assert_allclose(traj.energy_lost, lost, atol=1e-9)

@@ -56,7 +56,9 @@ class ContactBall(AbstractHybridModel):
     - `restitution`: e in [0, 1], Newton's law on the contact point's normal velocity.
     - `rolling`: "marble" (free spin about the normal) or "rubber" (that spin set to 0 at a
       grip or a sticking impact, its energy lost).
-    - `drag`, `rolling_resistance`: None (not modelled yet for a ball that may fly).
+    - `drag`: air drag on the centre, in every mode (as for `RollingBall`).
+    - `rolling_resistance`, `resistance_speed`: a force -mu_rr N v / sqrt(|v|^2 + v_r^2) on the
+      centre while it touches (rolling or sliding), as for `RollingBall`.
     - `landing_speed`: a rebound at most this fast stays in contact (None: 1e-3 sqrt(g r)).
     - `max_events`: the most transitions a solve records; more stop it with MAX_EVENTS.
     """
@@ -72,6 +74,7 @@ class ContactBall(AbstractHybridModel):
     landing_speed: Float[Array, "*batch"]
     drag: AbstractDrag | None
     rolling_resistance: Float[Array, "*batch"] | None
+    resistance_speed: Float[Array, "*batch"]
     rolling: str = eqx.field(static=True)
     max_events: int = eqx.field(static=True)
 
@@ -89,11 +92,13 @@ class ContactBall(AbstractHybridModel):
         rolling: str = "marble",
         drag: AbstractDrag | None = None,
         rolling_resistance: ArrayLike | None = None,
+        resistance_speed: ArrayLike = 1e-3,
         landing_speed: ArrayLike | None = None,
         max_events: int = 64,
     ):
         self.surface, self.drag, self.rolling = surface, drag, rolling
         self.rolling_resistance = _rolling.as_parameter(rolling_resistance)
+        self.resistance_speed = jnp.asarray(resistance_speed, dtype=float)
         self.k, self.g, self.m = (jnp.asarray(v, dtype=float) for v in (k, g, m))
         self.radius = jnp.asarray(radius, dtype=float)
         self.mu_static = _rolling.as_parameter(mu_static)
@@ -117,9 +122,6 @@ class ContactBall(AbstractHybridModel):
                 f"{type(self.surface).__name__}."
             )
         _rolling.check_rolling("ContactBall", self.rolling)
-        for name in ("drag", "rolling_resistance"):
-            if getattr(self, name) is not None:
-                raise ValueError(f"ContactBall: {name} is not modelled yet; leave it None.")
         _rolling.check_rolling_parameters(self, "ContactBall", unbounded_friction=False)
         check_parameter("ContactBall", "radius", self.radius, "> 0", lambda v: v > 0)
         check_parameter("ContactBall", "restitution", self.restitution, "in [0, 1]",
@@ -143,14 +145,12 @@ class ContactBall(AbstractHybridModel):
         return self.max_events
 
     @property
-    def resistance_speed(self) -> Array:
-        return jnp.asarray(1e-3)
-
-    @property
     def rolling_ball(self) -> RollingBall:
         """The `RollingBall` whose equations a rolling segment integrates."""
-        return RollingBall(self.surface, self.k, self.g, self.m, radius=self.radius,
-                           rolling=self.rolling, mu_static=self.mu_static)  # fmt: skip
+        return RollingBall(self.surface, self.k, self.g, self.m, self.drag, radius=self.radius,
+                           rolling=self.rolling, mu_static=self.mu_static,
+                           rolling_resistance=self.rolling_resistance,
+                           resistance_speed=self.resistance_speed)  # fmt: skip
 
     # -- the contract ------------------------------------------------------------------------
 
@@ -181,9 +181,7 @@ class ContactBall(AbstractHybridModel):
 
     def parameter_units(self) -> dict[str, str]:
         surface = {f"surface.{path}": unit for path, unit in self.surface.parameter_units().items()}
-        unused = ("rolling_resistance", "resistance_speed")  # not modelled here
-        own = {name: unit for name, unit in _rolling.PARAMETER_UNITS.items() if name not in unused}
-        own |= CONTACT_PARAMETER_UNITS
+        own = _rolling.PARAMETER_UNITS | CONTACT_PARAMETER_UNITS
         return surface | {
             name: unit for name, unit in own.items() if getattr(self, name) is not None
         }
@@ -227,8 +225,8 @@ class ContactBall(AbstractHybridModel):
         away from it, otherwise put in contact (`contact_mechanics.enter_contact`)."""
         ball = self.rolling_ball
         lab = self.lab(y)
-        entry = laws.enter_contact(self, lab, lab[0][:2], 0.0)
-        flying = self.touching(y)[1]
+        _, flying, p = self.touching(y)
+        entry = laws.enter_contact(self, lab, p, 0.0)
         mode = jnp.where(flying, Mode.FLYING, entry[0])
         flown = jnp.concatenate([*lab, jnp.zeros(1)])
         state = jnp.where(flying, flown, entry[1])
@@ -239,10 +237,10 @@ class ContactBall(AbstractHybridModel):
         )
 
     def touching(self, y: Array) -> tuple[Array, Array, Array]:
-        """(inside or moving into the surface, flying, nearest point) of a state."""
+        """(inside or moving into the surface, flying, the contact point below) of a state."""
         ball = self.rolling_ball
         centre, velocity, spin = self.lab(y)
-        distance, p = gap(ball, centre, centre[:2])
+        distance, p = gap(ball, centre)
         tolerance = laws.ENTRY_TOLERANCE
         normal_speed = velocity @ ball.normal(p)
         speed = tolerance * speed_scale(self, velocity, spin)
@@ -296,8 +294,9 @@ class ContactBall(AbstractHybridModel):
     # -- observables -------------------------------------------------------------------------
 
     def nearest(self, y: Array) -> Array:
-        """The surface point (x, y) nearest the centre."""
-        return gap(self.rolling_ball, y[0:3], y[0:2])[1]
+        """The surface point (x, y) below the centre that the ball touches in contact (the
+        nearest surface point there; `contact_geometry.offset_point`)."""
+        return gap(self.rolling_ball, y[0:3])[1]
 
     def _rolling_at(self, y: Array) -> Array:
         """The contact (x, 0, y, 0) of a state, for the surface's properties there."""
@@ -330,10 +329,10 @@ class ContactBall(AbstractHybridModel):
         return self.contact_point(y)[2]
 
     def gap(self, y: Array) -> Scalar:
-        return gap(self.rolling_ball, y[0:3], y[0:2])[0]
+        return gap(self.rolling_ball, y[0:3])[0]
 
     def polar_state(self, y: Array) -> Float[Array, "4"]:
-        """(rho, rhodot, phi, phidot) of the nearest surface point and its rate."""
+        """(rho, rhodot, phi, phidot) of the contact point below the centre and its rate."""
         p = self.nearest(y)
         pdot = contact_rates(self.rolling_ball, p, y[3:6])
         return self.rolling_ball.polar_state(jnp.stack([p[0], pdot[0], p[1], pdot[1]]))

@@ -32,10 +32,10 @@ CONTACT_OBSERVABLES = {
     "wx": ("rad/s", "x angular velocity"),
     "wy": ("rad/s", "y angular velocity"),
     "wz": ("rad/s", "z angular velocity"),
-    "contact_x": ("m", "x of the surface point nearest the centre"),
-    "contact_y": ("m", "y of the surface point nearest the centre"),
-    "contact_z": ("m", "height of the surface point nearest the centre"),
-    "gap": ("m", "distance from the surface to the ball (0 in contact)"),
+    "contact_x": ("m", "x of the contact point below the centre"),
+    "contact_y": ("m", "y of the contact point below the centre"),
+    "contact_z": ("m", "height of the contact point below the centre"),
+    "gap": ("m", "height above the offset surface times n_z: the distance to first order"),
     "speed": ("m/s", "speed |v| of the centre"),
     "kinetic_energy": ("J", "kinetic energy m |v|^2 / 2 + k m r^2 |w|^2 / 2"),
     "potential_energy": ("J", "potential energy m g z of the centre"),
@@ -52,26 +52,25 @@ SOLVER_DIM = 10
 LOST = 9
 """The slot of the energy lost so far."""
 NEWTON_ITERATIONS = 8
-"""Newton steps for the surface point nearest the centre, from the point below it (or a
-guess): quadratic convergence from within a small fraction of the radius of curvature."""
+"""Newton steps for the contact point below the centre: from the point straight below, within
+one radius of it, the convergence is quadratic while the radius is below the radius of
+curvature (the ball fits), however high the centre is."""
 
 
-def nearest_point(surface, centre: Float[Array, "3"], guess: Float[Array, "2"]) -> Array:
-    """The surface point (x, y) nearest to `centre`: Newton's method on |c - P(p)|^2 / 2 from
-    `guess`, with P(p) = (p, f(p)) (docs/contact-modes.md)."""
+def offset_point(ball, centre: Float[Array, "3"]) -> Array:
+    """The contact point q = (x, y) whose offset point P(q) + r n(q) lies on the vertical
+    through `centre`: Newton's method on c(q)_xy = centre_xy from q = centre_xy
+    (docs/contact-modes.md). A centre on the offset surface touches the surface at q."""
+    target = centre[:2]
 
-    def step(_, p):
-        gradient = surface.gradient(p[0], p[1])
-        gap = centre[2] - surface.height(p[0], p[1])
-        residual = (p - centre[:2]) - gap * gradient
-        metric = jnp.eye(2) + jnp.outer(gradient, gradient)
-        hessian = metric - gap * surface.hessian(p[0], p[1])
-        # Far above a curved surface the distance may have no minimum near p: a step on the
-        # metric alone keeps every value (and every derivative) finite there.
-        minimum = (hessian[0, 0] > 0) & (jnp.linalg.det(hessian) > 0)
-        return p - jnp.linalg.solve(jnp.where(minimum, hessian, metric), residual)
+    def step(_, q):
+        horizontal, jacobian = jax.linearize(lambda p: ball.centre(p)[:2], q)
+        matrix = jax.vmap(jacobian, out_axes=1)(jnp.eye(2))
+        # Where the offset map folds (a radius that does not fit), a plain step stays finite.
+        folds = jnp.linalg.det(matrix) <= 0
+        return q - jnp.linalg.solve(jnp.where(folds, jnp.eye(2), matrix), horizontal - target)
 
-    return jax.lax.fori_loop(0, NEWTON_ITERATIONS, step, guess)
+    return jax.lax.fori_loop(0, NEWTON_ITERATIONS, step, target)
 
 
 def contact_rates(ball, q: Array, velocity: Array) -> Array:
@@ -81,12 +80,12 @@ def contact_rates(ball, q: Array, velocity: Array) -> Array:
     return jnp.linalg.solve(jacobian.T @ jacobian, jacobian.T @ velocity)
 
 
-def gap(ball, centre: Array, guess: Array) -> tuple[Scalar, Array]:
-    """(the centre's distance from the surface minus the radius, the nearest point)."""
-    surface = ball.surface
-    p = nearest_point(surface, centre, guess)
-    offset = centre - jnp.stack([p[0], p[1], surface.height(p[0], p[1])])
-    return offset @ ball.normal(p) - ball.radius, p
+def gap(ball, centre: Array) -> tuple[Scalar, Array]:
+    """(the gap, the contact point below the centre): the gap is the centre's height above the
+    offset surface times n_z there, so it is 0 exactly where the ball touches, has the sign of
+    the distance minus the radius everywhere, and equals it to first order near the surface."""
+    q = offset_point(ball, centre)
+    return (centre[2] - ball.centre(q)[2]) * ball.normal(q)[2], q
 
 
 def rolling_lab(ball, u: Array) -> tuple[Array, Array, Array]:

@@ -3,7 +3,8 @@ and the maps across its transitions (derived in docs/contact-modes.md).
 
 Every function takes the `ContactBall` and works on the packed states of `contact_geometry`.
 Rolling is `RollingBall`'s own vector field (`ContactBall.rolling_ball`); sliding applies the
-kinetic friction -mu_k N u at the contact point; flight is free fall with a constant spin.
+kinetic friction -mu_k N u at the contact point; flight is free fall with a constant spin. Drag
+acts at the centre in every mode, and rolling resistance (a force -mu_rr N v / |v|) in contact.
 """
 
 import jax
@@ -49,11 +50,28 @@ def rolling_state(model, u: Array) -> Array:
     return u[: len(model.rolling_ball.state_names)]
 
 
+def contact_damping(model, q: Array, qdot: Array) -> Scalar:
+    """|F| / |v| of drag and rolling resistance on a ball in contact (0 without either)."""
+    damping = _rolling.damping(model.rolling_ball, q, qdot)
+    return jnp.asarray(0.0) if damping is None else damping
+
+
+def flying_damping(model, velocity: Array) -> Scalar:
+    """|F| / |v| of the drag on a ball in flight (0 without drag)."""
+    if model.drag is None:
+        return jnp.asarray(0.0)
+    return model.drag.damping(safe_sqrt(velocity @ velocity))
+
+
 def rolling_field(model, u: Array) -> Array:
-    """d/dt of a packed rolling state: `RollingBall`'s equations of motion."""
+    """d/dt of a packed rolling state: `RollingBall`'s equations of motion, and the power of
+    drag and rolling resistance in the lost slot."""
     ball = model.rolling_ball
     rate = ball.vector_field(0.0, rolling_state(model, u))
-    return jnp.concatenate([rate, jnp.zeros(u.shape[0] - rate.shape[0])])
+    q, qdot = u[0:4:2], u[1:4:2]
+    lost = contact_damping(model, q, qdot) * ball.speed_squared(q, qdot)
+    padding = jnp.zeros(u.shape[0] - rate.shape[0] - 1)
+    return jnp.concatenate([rate, padding, jnp.stack([lost])])
 
 
 def sliding_parts(model, u: Array, anchor: Array):
@@ -69,12 +87,14 @@ def sliding_parts(model, u: Array, anchor: Array):
     floor = SLIP_FLOOR * speed_scale(model, velocity, u[4:7])
     direction = jnp.where(safe_sqrt(slip @ slip) > floor, unit(slip, anchor), anchor)
     accel = gravity(model) + normal_force / model.m * (normal - kinetic(model) * direction)
+    accel = accel - contact_damping(model, q, qdot) * velocity / model.m
     return normal_force, accel, curvature, slip, direction
 
 
 def sliding_field(model, u: Array, anchor: Array) -> Array:
     """d/dt of a packed sliding state: qddot from J qddot = a - h (tangential), the spin's
-    rate mu_k N n x u / (k m) and the friction's power mu_k N |v_s|."""
+    rate mu_k N n x u / (k m), and the power of the friction, mu_k N |v_s|, and of drag and
+    rolling resistance."""
     ball = model.rolling_ball
     q, qdot = u[0:4:2], u[1:4:2]
     normal_force, accel, curvature, slip, direction = sliding_parts(model, u, anchor)
@@ -84,13 +104,19 @@ def sliding_field(model, u: Array, anchor: Array) -> Array:
     friction = kinetic(model) * normal_force
     spin_rate = friction * jnp.cross(ball.normal(q), direction) / (k * model.m)
     parts = [qdot[0], qddot[0], qdot[1], qddot[1]]
-    lost = friction * safe_sqrt(slip @ slip)
+    resisted = contact_damping(model, q, qdot) * ball.speed_squared(q, qdot)
+    lost = friction * safe_sqrt(slip @ slip) + resisted
     return jnp.concatenate([jnp.stack(parts), spin_rate, jnp.zeros(2), jnp.stack([lost])])
 
 
 def flying_field(model, u: Array) -> Array:
-    """d/dt of a packed flying state: free fall, constant spin."""
-    return jnp.concatenate([u[3:6], gravity(model), jnp.zeros(4)])
+    """d/dt of a packed flying state: gravity and drag on the centre, a constant spin, and the
+    drag's power in the lost slot."""
+    velocity = u[3:6]
+    damping = flying_damping(model, velocity)
+    accel = gravity(model) - damping * velocity / model.m
+    lost = damping * (velocity @ velocity)
+    return jnp.concatenate([velocity, accel, jnp.zeros(3), jnp.stack([lost])])
 
 
 def impulse(model, lab: tuple, normal: Array, force_stick=False) -> tuple:
@@ -134,16 +160,16 @@ def grips(model, normal_force: Scalar, friction: Array) -> Array:
     return safe_sqrt(friction @ friction) <= model.mu_static * normal_force
 
 
-def enter_contact(model, lab: tuple, guess: Array, lost: Scalar):
+def enter_contact(model, lab: tuple, p: Array, lost: Scalar):
     """A touching ball put in contact: its centre on the offset surface, its normal velocity
     removed, a slip too small to slide (any slip under unbounded friction) stopped by a sticking
     impulse; then rolling if mu_s N holds, sliding if not, and flying (a graze) where N < 0.
+    p is the contact point below the centre (`contact_geometry.gap`).
 
     **Returns:** (mode, packed state, slip direction); the energy the entry removes is not yet in
     the packed state's lost slot (the caller adds it)."""
     ball = model.rolling_ball
     centre, velocity, spin = lab
-    p = gap(ball, centre, guess)[1]
     normal = ball.normal(p)
     centre, velocity = ball.centre(p), velocity - (velocity @ normal) * normal
     slip = slip_velocity(velocity, spin, normal)
@@ -176,7 +202,7 @@ def transition(model, u: Array, mode, anchor: Array, which):
     lab, lost = lab_of(ball, u, mode), u[LOST]
     centre, velocity, spin = lab
     q, qdot = u[0:4:2], u[1:4:2]
-    nearest = gap(ball, centre, jnp.where(mode == Mode.FLYING, centre[:2], q))[1]
+    nearest = gap(ball, centre)[1]
     normal = ball.normal(nearest)
     hit = impulse(model, lab, normal)
     rebounds = model.restitution * jnp.maximum(-(velocity @ normal), 0.0) > model.landing_speed

@@ -44,7 +44,7 @@ class ContactSegment(eqx.Module):
         self.model, self.mode, self.anchor = model, jnp.asarray(mode), anchor
         lab = lab_of(ball, u, mode)
         centre, velocity, spin = lab
-        p = gap(ball, centre, jnp.where(mode == Mode.FLYING, centre[:2], u[0:4:2]))[1]
+        p = gap(ball, centre)[1]
         qdot = contact_rates(ball, p, velocity)
         self.safe = jnp.stack([packed(ball, m, p, qdot, lab, u[LOST]) for m in Mode])
         self.scales = jax.lax.stop_gradient(_scales(model, lab, self.mode))
@@ -90,7 +90,7 @@ class ContactSegment(eqx.Module):
 
     def impact_margin(self, u: Array) -> Scalar:
         flying = self.in_mode(u, Mode.FLYING)
-        distance = gap(self.model.rolling_ball, flying[0:3], flying[0:2])[0]
+        distance = gap(self.model.rolling_ball, flying[0:3])[0]
         return _by_mode(self.mode, 1.0, 1.0, distance + SHIFT * self.scales[0])
 
     def slip_margin(self, u: Array) -> Scalar:

@@ -165,8 +165,8 @@ class Trajectory(eqx.Module):
 
     @property
     def energy_lost(self) -> Float[Array, "*batch T"]:
-        """The work of sliding friction and impacts up to each sample: `energy + energy_lost`
-        is constant."""
+        """The work of sliding friction, impacts, drag and rolling resistance up to each
+        sample: `energy + energy_lost` is constant."""
         return self._recorded("energy_lost")
 
     @property
@@ -212,7 +212,7 @@ class Trajectory(eqx.Module):
         per_solve = dims[:-1]
         if "mode" in self.record:
             variables["mode"] = (dims, np.asarray(self.mode, dtype=np.int8), MODE_ATTRS)
-            lost = "work of sliding friction and impacts so far; energy + energy_lost is constant"
+            lost = "work of friction, impacts, drag, resistance; energy + energy_lost is constant"
             variables["energy_lost"] = (
                 dims,
                 data["energy_lost"],
