@@ -74,7 +74,7 @@ def landscape() -> dict:
     model = sj.ContactBall(HILL_FIELD, radius=R, k=K, **LAWS)
     y0s = hill_starts(ROWS)
     options = dict(progress=False, num_points=POINTS, chunk_size=min(ROWS, 1024))
-    seconds, result = timed(lambda: sj.sweep(model, y0s, T1, **options).summaries["num_steps"])
+    seconds, result = timed(lambda: sj.sweep(model, y0s, T1, **options).num_steps)
     steps = np.asarray(result)
     some = y0s[:REFERENCE_ROWS]
     start = time.perf_counter()
@@ -136,11 +136,9 @@ def rolling_vs_rolling_ball() -> dict:
     rolling = model.rolling_ball
     starts = np.asarray(jax.vmap(lambda y: model.start(y)[1][:4])(jnp.asarray(y0s)))
     ours, traj = timed(lambda: sj.sweep(model, y0s, 3.0, progress=False, num_points=POINTS)
-                       .summaries["num_steps"])  # fmt: skip
+                       .num_steps)  # fmt: skip
     options = dict(progress=False, num_points=POINTS)
-    theirs, their_steps = timed(
-        lambda: sj.sweep(rolling, starts, 3.0, **options).summaries["num_steps"]
-    )
+    theirs, their_steps = timed(lambda: sj.sweep(rolling, starts, 3.0, **options).num_steps)
     return {
         "rows": len(y0s), "contact_ball_seconds": ours, "rolling_ball_seconds": theirs,
         "ratio": ours / theirs, "goal": 1.3,

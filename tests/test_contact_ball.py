@@ -248,6 +248,25 @@ def test_event_times_are_differentiable():
         np.testing.assert_allclose(central, exact, rtol=1e-6, atol=1e-7)
 
 
+def test_the_first_impact_time_is_differentiable_in_reverse_mode():
+    """d t1/d h = 1/(g t1) by jax.grad through simulate (the default adjoint), and against
+    central differences."""
+    h, model = 0.5, ball(restitution=0.5)
+
+    def first_impact(gap):
+        y0 = jnp.array([0, 0, R, 0, 0, 0, 0, 0, 0.0]).at[2].add(gap)
+        traj = sj.simulate(model, y0, 1.5, num_points=3, rtol=1e-12, atol=1e-12)
+        return traj.contact_events.t[0]
+
+    t1 = np.sqrt(2 * h / G)
+    np.testing.assert_allclose(first_impact(h), t1, rtol=1e-11)
+    slope = jax.grad(first_impact)(h)
+    np.testing.assert_allclose(slope, 1 / (G * t1), rtol=1e-9)
+    step = 1e-5
+    central = (first_impact(h + step) - first_impact(h - step)) / (2 * step)
+    np.testing.assert_allclose(central, slope, rtol=1e-6)
+
+
 def test_a_batch_in_different_modes_gives_each_row_its_own_solve():
     model = ball(mu_static=0.5, restitution=0.5, landing_speed=0.05)
     rows = jnp.array([[0, 0, R + 0.3, 0.2, 0, 0, 0, 0, 0],  # flies, bounces

@@ -4,13 +4,18 @@ A model with contact modes (`AbstractModel.event_capacity` > 0; `ContactBall`) s
 its state classifies (`model.start`). Each segment is a kernel solve (`SolveSetup`) of the
 model's `segment` in that mode, ending at the first of its stops. A transition stop maps the
 state on (`model.transition`) and starts the next segment at the event's time; any other stop,
-t1, or the `event_capacity`-th recorded transition ends the solve. The loop is a `lax.scan` of a
-fixed number of segments (those after the end are cheap and change nothing), so that reverse
-mode differentiates it; each event time's derivative comes from the root find's implicit
-function theorem, as for any stop.
+t1, or the `event_capacity`-th recorded transition ends the solve. Each event time's derivative
+comes from the root find's implicit function theorem, as for any stop.
+
+The loop runs segments while any element of a batch goes on (`lax.while_loop`), at most
+2 event_capacity + 2 of them; a segment after an element's end changes nothing. Reverse mode
+cannot differentiate a while loop, so under diffrax's default adjoint the gradient comes from
+the same loop written as a `lax.scan` of the most segments (`_loop`), and forward mode
+(`diffrax.ForwardMode`) differentiates the while loop itself; any other adjoint uses the scan.
 """
 
 import diffrax
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 
@@ -56,28 +61,80 @@ def solve_segments(model, y0, ts, t0, t1, options, events) -> SolveOutput:
         stop_index=jnp.asarray(-1), done=jnp.asarray(False),
     )  # fmt: skip
 
-    def segment(carry, _):
-        live = ~carry["done"]
-        start = jnp.where(live, carry["t"], t1 - IDLE_SPAN * (t1 - t0))
-        setup = SolveSetup(model.segment(carry["mode"], carry["u"], carry["anchor"]),
-                           carry["u"], start, t1, options, conditions)  # fmt: skip
-        clipped = jnp.clip(ts, start, t1)
-        saveat = diffrax.SaveAt(
-            subs=[diffrax.SubSaveAt(ts=clipped), diffrax.SubSaveAt(t1=True)], solver_state=True
-        )
-        sol = setup.solve(saveat, start, setup.u0, options.max_steps)
-        t_end, u_end = solve_end(sol)
-        out = setup.finish(clipped, sol.result, t_end, u_end, sol.ys[0], sol.stats["num_steps"])
-        fired = (sol.result == diffrax.RESULTS.event_occurred) & (out.stop_index >= 0)
-        fired = live & fired & (out.stop_index < transitions)
-        after = model.transition(out.y_end, carry["mode"], carry["anchor"], out.stop_index)
-        state_after = model.user_state(after[1], after[0])
-        advanced = _advanced(carry, live, fired, out, after, state_after, ts, transitions,
-                             model.event_capacity)  # fmt: skip
-        return advanced, None
-
-    carry = jax.lax.scan(segment, carry, length=2 * model.event_capacity + 2)[0]
+    inputs = (model, ts, t0, t1, options, conditions, transitions)
+    length = 2 * model.event_capacity + 2
+    if isinstance(options.adjoint, diffrax.ForwardMode):
+        carry = _while(inputs, carry, length)
+    elif isinstance(options.adjoint, diffrax.RecursiveCheckpointAdjoint):
+        carry = _loop((inputs, carry), length)
+    else:
+        carry = _scan(inputs, carry, length)
     return _output(model, carry)
+
+
+def _segment(inputs, carry):
+    """The loop's carry after one more segment (`_advanced`)."""
+    model, ts, t0, t1, options, conditions, transitions = inputs
+    live = ~carry["done"]
+    start = jnp.where(live, carry["t"], t1 - IDLE_SPAN * (t1 - t0))
+    setup = SolveSetup(model.segment(carry["mode"], carry["u"], carry["anchor"]),
+                       carry["u"], start, t1, options, conditions)  # fmt: skip
+    clipped = jnp.clip(ts, start, t1)
+    saveat = diffrax.SaveAt(
+        subs=[diffrax.SubSaveAt(ts=clipped), diffrax.SubSaveAt(t1=True)], solver_state=True
+    )
+    sol = setup.solve(saveat, start, setup.u0, options.max_steps)
+    t_end, u_end = solve_end(sol)
+    out = setup.finish(clipped, sol.result, t_end, u_end, sol.ys[0], sol.stats["num_steps"])
+    fired = (sol.result == diffrax.RESULTS.event_occurred) & (out.stop_index >= 0)
+    fired = live & fired & (out.stop_index < transitions)
+    after = model.transition(out.y_end, carry["mode"], carry["anchor"], out.stop_index)
+    state_after = model.user_state(after[1], after[0])
+    return _advanced(carry, live, fired, out, after, state_after, ts, transitions,
+                     model.event_capacity)  # fmt: skip
+
+
+def _while(inputs, carry, length: int):
+    """The segments while an element goes on, at most `length`."""
+
+    def going_on(state):
+        return (state[0] < length) & ~state[1]["done"]
+
+    def step(state):
+        return state[0] + 1, _segment(inputs, state[1])
+
+    return jax.lax.while_loop(going_on, step, (jnp.asarray(0), carry))[1]
+
+
+def _scan(inputs, carry, length: int):
+    """`length` segments, reverse-differentiable (those after the end change nothing)."""
+    return jax.lax.scan(lambda c, _: (_segment(inputs, c), None), carry, length=length)[0]
+
+
+@eqx.filter_custom_vjp
+def _loop(inputs_and_carry, length: int):
+    """`_while`'s result, differentiated in reverse mode as `_scan`."""
+    return _while(*inputs_and_carry, length)
+
+
+@_loop.def_fwd
+def _loop_forward(perturbed, inputs_and_carry, length: int):
+    del perturbed
+    return eqx.filter_vjp(lambda both: _scan(*both, length), inputs_and_carry)
+
+
+@_loop.def_bwd
+def _loop_backward(pullback, cotangent, perturbed, inputs_and_carry, length: int):
+    del perturbed
+    shapes = eqx.filter_eval_shape(lambda both: _scan(*both, length), inputs_and_carry)
+
+    def dense(grad, shape):  # the pullback wants zeros for unperturbed floats, None for others
+        if not jnp.issubdtype(shape.dtype, jnp.inexact):
+            return None
+        return jnp.zeros(shape.shape, shape.dtype) if grad is None else grad
+
+    cotangent = jax.tree.map(dense, cotangent, shapes, is_leaf=lambda x: x is None)
+    return pullback(cotangent)[0]
 
 
 def _advanced(carry, live, fired, out: SolveOutput, after, state_after, ts, transitions, size):
