@@ -134,7 +134,8 @@ def per_mode() -> dict:
 def rolling_vs_rolling_ball() -> dict:
     model, y0s = one_mode_batches()["rolling"]
     rolling = model.rolling_ball
-    starts = np.asarray(jax.vmap(lambda y: model.start(y)[1][:4])(jnp.asarray(y0s)))
+    dim = len(rolling.state_names)
+    starts = np.asarray(jax.vmap(lambda y: model.start(y)[1][:dim])(jnp.asarray(y0s)))
     ours, traj = timed(lambda: sj.sweep(model, y0s, 3.0, progress=False, num_points=POINTS)
                        .num_steps)  # fmt: skip
     options = dict(progress=False, num_points=POINTS)
