@@ -189,10 +189,11 @@ class AbstractHybridModel(AbstractModel):
         """(mode, packed state, slip direction) of a start at the state y."""
 
     @abc.abstractmethod
-    def segment(self, mode, u: Array, anchor: Array):
+    def segment(self, mode, u: Array, anchor: Array, present: Array | None = None):
         """What the kernel integrates in `mode` from the packed state u (the members of a
         model `SolveSetup` uses: `prepared`, `natural_scales`, `stops`, `vector_field`,
-        `length_scale`)."""
+        `length_scale`); `present` (one flag per mode) says which modes some element of the
+        batch is in (None: `mode` alone)."""
 
     @abc.abstractmethod
     def transition(self, u: Array, mode, anchor: Array, which) -> tuple:

@@ -250,9 +250,9 @@ class ContactBall(AbstractHybridModel):
 
     # -- solving -----------------------------------------------------------------------------
 
-    def segment(self, mode, u: Array, anchor: Array):
+    def segment(self, mode, u: Array, anchor: Array, present: Array | None = None):
         """The `ContactSegment` the kernel integrates from the packed state u in `mode`."""
-        return ContactSegment(self, mode, u, anchor)
+        return ContactSegment(self, mode, u, anchor, present)
 
     def transition(self, u: Array, mode, anchor: Array, which):
         """(mode, packed state, slip direction, `ContactEvent` or -1) across the transition

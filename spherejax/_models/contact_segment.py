@@ -6,6 +6,10 @@ scales and its stops. The transition stops come first (`contact_mechanics.TRANSI
 then the ball's validity stops. Each stop holds only in its modes (1 elsewhere), and each mode's
 equations are evaluated at a safe state of that mode where the segment is in another, so that a
 batch whose rows are in different modes shares one program and no derivative meets a NaN.
+
+A mode's equations are evaluated only where some element of the batch is in it (`present`, the
+same for the whole batch, so that `lax.cond` runs one branch for all of it): a batch whose rows
+all roll costs a rolling step, not the three modes' steps.
 """
 
 import equinox as eqx
@@ -30,7 +34,9 @@ class ContactSegment(eqx.Module):
     """A `ContactBall` in one mode, for the solve kernel (the members `SolveSetup` uses).
 
     **Fields:** `model` (the ContactBall), `mode`, `anchor` (the slip direction at the start),
-    `safe` (3, SOLVER_DIM): the start packed in each mode, `scales`: the packed state's scales.
+    `safe` (3, SOLVER_DIM): the start packed in each mode, `scales`: the packed state's scales,
+    `present` (3,): whether some element of the batch is in each mode (by default, the
+    segment's own mode).
     """
 
     model: eqx.Module
@@ -38,10 +44,12 @@ class ContactSegment(eqx.Module):
     anchor: Array
     safe: Array
     scales: Array
+    present: Array
 
-    def __init__(self, model, mode, u: Array, anchor: Array):
+    def __init__(self, model, mode, u: Array, anchor: Array, present: Array | None = None):
         ball = model.rolling_ball
         self.model, self.mode, self.anchor = model, jnp.asarray(mode), anchor
+        self.present = jnp.arange(len(Mode)) == self.mode if present is None else present
         lab = lab_of(ball, u, mode)
         centre, velocity, spin = lab
         p = gap(ball, centre)[1]
@@ -52,6 +60,11 @@ class ContactSegment(eqx.Module):
     def in_mode(self, u: Array, mode: Mode) -> Array:
         """u where the segment is in `mode`, else the start packed in that mode."""
         return jnp.where(self.mode == mode, u, self.safe[mode])
+
+    def where_present(self, mode: Mode, compute, absent: Array) -> Array:
+        """compute() where some element of the batch is in `mode`, else `absent` (unused: no
+        element reads it), without computing it."""
+        return jax.lax.cond(self.present[mode], compute, lambda: absent)
 
     def prepared(self) -> "ContactSegment":
         return eqx.tree_at(lambda s: s.model, self, self.model.prepared())
@@ -64,10 +77,15 @@ class ContactSegment(eqx.Module):
 
     def vector_field(self, t, u: Array, args=None) -> Array:
         """d/dt of the packed state in the segment's mode."""
-        model = self.model
-        rolling = laws.rolling_field(model, self.in_mode(u, Mode.ROLLING))
-        sliding = laws.sliding_field(model, self.in_mode(u, Mode.SLIDING), self.anchor)
-        flying = laws.flying_field(model, self.in_mode(u, Mode.FLYING))
+        model, zeros = self.model, jnp.zeros_like(u)
+        rolling = self.where_present(
+            Mode.ROLLING, lambda: laws.rolling_field(model, self.in_mode(u, Mode.ROLLING)), zeros
+        )
+        sliding = self.where_present(Mode.SLIDING, lambda: laws.sliding_field(
+            model, self.in_mode(u, Mode.SLIDING), self.anchor), zeros)  # fmt: skip
+        flying = self.where_present(
+            Mode.FLYING, lambda: laws.flying_field(model, self.in_mode(u, Mode.FLYING)), zeros
+        )
         return jnp.select([self.mode == Mode.ROLLING, self.mode == Mode.SLIDING],
                           [rolling, sliding], flying)  # fmt: skip
 
@@ -77,25 +95,42 @@ class ContactSegment(eqx.Module):
     # -- the conditions ---------------------------------------------------------------------
 
     def normal_force(self, u: Array) -> Scalar:
-        rolling = self.in_mode(u, Mode.ROLLING)
-        sliding = self.in_mode(u, Mode.SLIDING)
-        on_rolling = self.model.rolling_ball.normal_force(laws.rolling_state(self.model, rolling))
-        on_sliding = laws.sliding_parts(self.model, sliding, self.anchor)[0]
-        return _by_mode(self.mode, on_rolling, on_sliding, 1.0)
+        model, one = self.model, jnp.ones((), u.dtype)
+
+        def on_rolling():
+            state = laws.rolling_state(model, self.in_mode(u, Mode.ROLLING))
+            return model.rolling_ball.normal_force(state)
+
+        def on_sliding():
+            return laws.sliding_parts(model, self.in_mode(u, Mode.SLIDING), self.anchor)[0]
+
+        rolling = self.where_present(Mode.ROLLING, on_rolling, one)
+        sliding = self.where_present(Mode.SLIDING, on_sliding, one)
+        return _by_mode(self.mode, rolling, sliding, 1.0)
 
     def grip_margin(self, u: Array) -> Scalar:
-        sliding = self.in_mode(u, Mode.SLIDING)
-        slip = laws.sliding_parts(self.model, sliding, self.anchor)[3]
-        return _by_mode(self.mode, 1.0, slip @ self.anchor + SHIFT * self.scales[1], 1.0)
+        def margin():
+            sliding = self.in_mode(u, Mode.SLIDING)
+            slip = laws.sliding_parts(self.model, sliding, self.anchor)[3]
+            return slip @ self.anchor + SHIFT * self.scales[1]
+
+        margin = self.where_present(Mode.SLIDING, margin, jnp.ones((), u.dtype))
+        return _by_mode(self.mode, 1.0, margin, 1.0)
 
     def impact_margin(self, u: Array) -> Scalar:
-        flying = self.in_mode(u, Mode.FLYING)
-        distance = gap(self.model.rolling_ball, flying[0:3])[0]
-        return _by_mode(self.mode, 1.0, 1.0, distance + SHIFT * self.scales[0])
+        def margin():
+            distance = gap(self.model.rolling_ball, self.in_mode(u, Mode.FLYING)[0:3])[0]
+            return distance + SHIFT * self.scales[0]
+
+        margin = self.where_present(Mode.FLYING, margin, jnp.ones((), u.dtype))
+        return _by_mode(self.mode, 1.0, 1.0, margin)
 
     def slip_margin(self, u: Array) -> Scalar:
-        normal_force, friction = laws.contact_forces(self.model, self.in_mode(u, Mode.ROLLING))
-        margin = self.model.mu_static * normal_force - safe_sqrt(friction @ friction)
+        def margin():
+            forces = laws.contact_forces(self.model, self.in_mode(u, Mode.ROLLING))
+            return self.model.mu_static * forces[0] - safe_sqrt(forces[1] @ forces[1])
+
+        margin = self.where_present(Mode.ROLLING, margin, jnp.ones((), u.dtype))
         # A point mass (k = 0) needs no friction: its margin mu_s N would only meet lift-off.
         margin = jnp.where(self.model.k > 0, margin, 1.0)
         return _by_mode(self.mode, margin, 1.0, 1.0)
@@ -113,8 +148,12 @@ class ContactSegment(eqx.Module):
         return safe_sqrt(jnp.sum(self.model.surface.gradient(point[0], point[1]) ** 2))
 
     def fit_margin(self, u: Array) -> Scalar:
-        contact = self.in_mode(u, Mode.ROLLING)
-        margin = self.model.rolling_ball.fit_margin(laws.rolling_state(self.model, contact))
+        def margin():
+            contact = self.in_mode(u, Mode.ROLLING)
+            return self.model.rolling_ball.fit_margin(laws.rolling_state(self.model, contact))
+
+        in_contact = self.present[Mode.ROLLING] | self.present[Mode.SLIDING]
+        margin = jax.lax.cond(in_contact, margin, lambda: jnp.ones((), u.dtype))
         return jnp.where(self.mode == Mode.FLYING, 1.0, margin)
 
 

@@ -18,6 +18,10 @@ from .._models.stops import Event, initial_status
 from .kernel import SolveOptions, SolveOutput, SolveSetup, solve_end
 from .segments import solve_segments
 
+BATCH_AXIS = "spherejax_batch"
+"""The name of a batch's vmapped axis in `solve_rows` (a model with contact modes reads which
+modes its elements are in across it)."""
+
 
 def solve_one(
     model: AbstractModel,
@@ -27,10 +31,12 @@ def solve_one(
     t1: Scalar,
     options: SolveOptions,
     events: tuple[Event, ...],
+    batch_axis: str | None = None,
 ):
-    """One element's `SolveOutput` (a model with contact modes: `segments.solve_segments`)."""
+    """One element's `SolveOutput` (a model with contact modes: `segments.solve_segments`),
+    vmapped over `batch_axis` if it is named."""
     if model.event_capacity:
-        return solve_segments(model, y0, ts, t0, t1, options, events)
+        return solve_segments(model, y0, ts, t0, t1, options, events, batch_axis)
     setup = SolveSetup(model, y0, t0, t1, options, events)
     saveat = diffrax.SaveAt(
         subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)], solver_state=True
@@ -73,11 +79,12 @@ def solve_rows(model, params, y0s, initial, initial_index, ts, t0, t1, options, 
 
     def solve(p, y):
         m = with_parameters(model, p)
-        return solve_one(m, y, ts, t0, t1, options, events)
+        return solve_one(m, y, ts, t0, t1, options, events, BATCH_AXIS)
 
     return with_initial_statuses(
-        jax.vmap(solve)(safe_params, safe), initial, initial_index, y0s, ts, t0
-    )
+        jax.vmap(solve, axis_name=BATCH_AXIS)(safe_params, safe), initial, initial_index, y0s,
+        ts, t0,
+    )  # fmt: skip
 
 
 def with_initial_statuses(solved: SolveOutput, initial, initial_index, y0s, ts, t0) -> SolveOutput:

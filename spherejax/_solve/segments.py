@@ -8,7 +8,9 @@ t1, or the `event_capacity`-th recorded transition ends the solve. Each event ti
 comes from the root find's implicit function theorem, as for any stop.
 
 The loop runs segments while any element of a batch goes on (`lax.while_loop`), at most
-2 event_capacity + 2 of them; a segment after an element's end changes nothing. Reverse mode
+2 event_capacity + 2 of them; a segment after an element's end changes nothing. Under a batch
+mapped with `batch_axis` (`batch.solve_rows`), each segment learns which modes the batch's live
+elements are in (`lax.pmax`), so that it evaluates no other mode's equations. Reverse mode
 cannot differentiate a while loop, so under diffrax's default adjoint the gradient comes from
 the same loop written as a `lax.scan` of the most segments (`_loop`), and forward mode
 (`diffrax.ForwardMode`) differentiates the while loop itself; any other adjoint uses the scan.
@@ -19,6 +21,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from .._core.modes import Mode
 from .._core.status import Status
 from .kernel import SolveOutput, SolveSetup, solve_end
 
@@ -46,10 +49,11 @@ def _record(size: int, points: int, dim: int, user_dim: int) -> dict:
     }
 
 
-def solve_segments(model, y0, ts, t0, t1, options, events) -> SolveOutput:
+def solve_segments(model, y0, ts, t0, t1, options, events, batch_axis=None) -> SolveOutput:
     """One element's `SolveOutput` through its transitions; `record` holds each sample's `mode`
     and `energy_lost`, and the transitions' `event_t`, `event_kind`, `event_mode` (the mode
-    after) and `event_state` (the state after), NaN and -1 past the last."""
+    after) and `event_state` (the state after), NaN and -1 past the last. `batch_axis` names
+    the vmapped axis of the batch this element is in (None: the element alone)."""
     model = model.prepared()
     mode, u, anchor = model.start(y0)
     conditions = tuple(_user_event(event) for event in events)
@@ -61,7 +65,7 @@ def solve_segments(model, y0, ts, t0, t1, options, events) -> SolveOutput:
         stop_index=jnp.asarray(-1), done=jnp.asarray(False),
     )  # fmt: skip
 
-    inputs = (model, ts, t0, t1, options, conditions, transitions)
+    inputs = (model, ts, t0, t1, options, conditions, transitions, batch_axis)
     length = 2 * model.event_capacity + 2
     if isinstance(options.adjoint, diffrax.ForwardMode):
         carry = _while(inputs, carry, length)
@@ -74,11 +78,12 @@ def solve_segments(model, y0, ts, t0, t1, options, events) -> SolveOutput:
 
 def _segment(inputs, carry):
     """The loop's carry after one more segment (`_advanced`)."""
-    model, ts, t0, t1, options, conditions, transitions = inputs
+    model, ts, t0, t1, options, conditions, transitions, batch_axis = inputs
     live = ~carry["done"]
     start = jnp.where(live, carry["t"], t1 - IDLE_SPAN * (t1 - t0))
-    setup = SolveSetup(model.segment(carry["mode"], carry["u"], carry["anchor"]),
-                       carry["u"], start, t1, options, conditions)  # fmt: skip
+    present = _modes_present(model, carry["mode"], live, batch_axis)
+    segment = model.segment(carry["mode"], carry["u"], carry["anchor"], present)
+    setup = SolveSetup(segment, carry["u"], start, t1, options, conditions)
     clipped = jnp.clip(ts, start, t1)
     saveat = diffrax.SaveAt(
         subs=[diffrax.SubSaveAt(ts=clipped), diffrax.SubSaveAt(t1=True)], solver_state=True
@@ -92,6 +97,15 @@ def _segment(inputs, carry):
     state_after = model.user_state(after[1], after[0])
     return _advanced(carry, live, fired, out, after, state_after, ts, transitions,
                      model.event_capacity)  # fmt: skip
+
+
+def _modes_present(model, mode, live, batch_axis):
+    """Whether some live element of the batch is in each mode (this element's alone without
+    `batch_axis`); an element after its end needs none."""
+    here = (live & (mode == jnp.arange(len(Mode)))).astype(jnp.int32)
+    if batch_axis is not None:
+        here = jax.lax.pmax(here, batch_axis)
+    return here > 0
 
 
 def _while(inputs, carry, length: int):
@@ -117,16 +131,23 @@ def _loop(inputs_and_carry, length: int):
     return _while(*inputs_and_carry, length)
 
 
+def _unbatched(inputs_and_carry):
+    """The loop's inputs without the batch's axis name: a custom_vjp's rules run outside the
+    vmap that names it, so their segments evaluate every mode's equations."""
+    inputs, carry = inputs_and_carry
+    return (*inputs[:-1], None), carry
+
+
 @_loop.def_fwd
 def _loop_forward(perturbed, inputs_and_carry, length: int):
     del perturbed
-    return eqx.filter_vjp(lambda both: _scan(*both, length), inputs_and_carry)
+    return eqx.filter_vjp(lambda both: _scan(*both, length), _unbatched(inputs_and_carry))
 
 
 @_loop.def_bwd
 def _loop_backward(pullback, cotangent, perturbed, inputs_and_carry, length: int):
     del perturbed
-    shapes = eqx.filter_eval_shape(lambda both: _scan(*both, length), inputs_and_carry)
+    shapes = eqx.filter_eval_shape(lambda both: _scan(*both, length), _unbatched(inputs_and_carry))
 
     def dense(grad, shape):  # the pullback wants zeros for unperturbed floats, None for others
         if not jnp.issubdtype(shape.dtype, jnp.inexact):
