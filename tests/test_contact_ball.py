@@ -95,12 +95,21 @@ def test_endless_bounces_stop_with_max_events():
     np.testing.assert_allclose(traj.t_end, events(traj)[-1][0])
 
 
-@pytest.mark.parametrize("ratio", [0.95, 1.05])
-def test_incline_rolls_below_the_critical_angle_and_slides_above(ratio):
+def incline_grid(slope):
+    """The plane z = slope x as a GridSurface: its natural C2 spline reproduces a plane."""
+    x = np.linspace(-1.5, 1.5, 7)
+    return sj.GridSurface(x, x, slope * np.meshgrid(x, x, indexing="ij")[0])
+
+
+@pytest.mark.parametrize(
+    "ratio, height_map", [(0.95, surface), (1.05, surface), (1.05, incline_grid)]
+)
+def test_incline_rolls_below_the_critical_angle_and_slides_above(ratio, height_map):
     mu_s, mu_k, T = 0.2, 0.15, 1.5
     theta = np.arctan(ratio * mu_s * (1 + K) / K)
     start = np.array([0, 0, R / np.cos(theta), 0, 0, 0, 0, 0, 0])
-    traj = run(ball(surface(slope=-np.tan(theta)), mu_static=mu_s, mu_kinetic=mu_k), start, T)
+    field = height_map(slope=-np.tan(theta))
+    traj = run(ball(field, mu_static=mu_s, mu_kinetic=mu_k), start, T)
     s, c = np.sin(theta), np.cos(theta)
     if ratio < 1:
         accel, spin = G * s / (1 + K), G * s / (1 + K) * T / R
