@@ -18,12 +18,15 @@ pytestmark = pytest.mark.xdist_group("gallery")  # one worker draws them all, th
 GALLERY = pathlib.Path(__file__).parents[1] / "docs" / "gallery"
 PAGE = GALLERY.parent / "gallery.md"
 BOWL = sj.HeightField(lambda x, y, p: 0.3 * x**2 + 0.15 * y**2 + 0.05 * x * y)
+CONTACT_LAWS = dict(k=0.4, mu_static=0.3, mu_kinetic=0.2, restitution=0.6, landing_speed=0.05)
+THROWN = [1.0, 0.0, 0.8, 0.0, 0.6, 0.0, 0.0, 0.0, 0.0]  # 0.4 m above the bowl at x = 1, sideways
 OMEGA = 1.04  # inside the rotating saddle's trap window 1 < omega < 1.083 rad/s (k = 0.4, g = 1)
 
 
 def _models():
     """name -> (model, y0, t1): the paper's polar model, a ball on a height field, a marble on
-    it, and a ball trapped on a rotating saddle."""
+    it, a ball trapped on a rotating saddle, and a ball thrown onto the bowl that bounces and
+    then rolls."""
     case = sj.cases.special_case(1)
     saddle = sj.RollingBall(sj.Rotating(sj.Paraboloid(1.0, -2.0), OMEGA), k=0.4)
     start = 2e-3  # at rest in the lab, near the centre (tests/test_rotating.py: trapped)
@@ -40,6 +43,7 @@ def _models():
             [start, 0.0, start, 0.0, 0.0],
             30.0,
         ),
+        "contact": (sj.ContactBall(BOWL, radius=0.1, **CONTACT_LAWS), THROWN, 10.0),
     }
 
 
@@ -75,6 +79,9 @@ def test_every_figure_of_every_model_kind(kind, written):
         written.add(_save(draw(traj), f"{kind}_{figure}").name)
     if model.polar and not model.has_spin:  # the effective potential needs a conserved L_z
         written.add(_save(plot.effective_potential(model, y0), f"{kind}_effective_potential").name)
+    if kind == "contact":  # the path by mode, with its transitions and energy balance
+        assert np.sum(np.asarray(traj.contact_events.kind) >= 0) >= 3
+        written.add(_save(plot.contact_modes(traj), f"{kind}_contact_modes").name)
     if kind == "rotating_saddle":  # the moving surface, animated over its whole run
         path = GALLERY / f"{kind}_animation.gif"
         with warnings.catch_warnings():
