@@ -1,16 +1,18 @@
 """What a ball that rolls, slides, flies and bounces costs: sj.ContactBall against its references.
 
 Prints JSON with, each timed after a compiling run (medians of REPEATS, block_until_ready):
-- `landscape`: a sweep of ROWS rows over the hills of tests/test_contact_reference.py (a hill in
-  a bowl: slips, lift-offs, bounces, grips), its rows per second and steps per row, against the
-  independent scipy reference looped over REFERENCE_ROWS of the same rows (rows per second, the
-  ratio, and the largest event-time difference on those rows);
+- `landscape`: a sweep of ROWS rows (timed once, after a compiling run of one chunk) over the
+  hills of tests/test_contact_reference.py (a hill in a bowl: slips, lift-offs, bounces, grips),
+  its rows per second and steps per row, against the independent scipy reference looped over
+  REFERENCE_ROWS of the same rows (rows per second, the ratio, and the largest event-time
+  difference on those rows);
 - `per_mode`: the cost of a step in each mode, from batches whose rows stay in one mode (rolling
   in the bowl under unbounded friction, sliding down a steep incline, flying high above);
 - `rolling_vs_rolling_ball`: rows that never leave rolling, as a ContactBall and as the same
   RollingBall, per row (the goal: at most 1.3x).
 
 Environment: SPHEREJAX_CONTACT_ROWS (default 10000), SPHEREJAX_CONTACT_REFERENCE_ROWS (20).
+Arguments: the parts to run (default all), e.g. `python benchmarks/contact.py landscape`.
 """
 
 import json
@@ -50,11 +52,12 @@ def field(slope=0.0, bowl=0.0, hill=0.0, wx=1.0, wy=1.0):
 HILL_FIELD = field(bowl=0.08, hill=0.25, wx=1.5)
 
 
-def timed(fn):
-    """(median seconds, last result) of REPEATS runs after one compiling run."""
-    jax.block_until_ready(fn())
+def timed(fn, warm=None, repeats=REPEATS):
+    """(median seconds, last result) of `repeats` runs after one compiling run (of `warm`,
+    which compiles what fn runs, if given)."""
+    jax.block_until_ready((warm or fn)())
     times, out = [], None
-    for _ in range(REPEATS):
+    for _ in range(repeats):
         start = time.perf_counter()
         out = jax.block_until_ready(fn())
         times.append(time.perf_counter() - start)
@@ -73,8 +76,11 @@ def hill_starts(rows: int) -> np.ndarray:
 def landscape() -> dict:
     model = sj.ContactBall(HILL_FIELD, radius=R, k=K, **LAWS)
     y0s = hill_starts(ROWS)
-    options = dict(progress=False, num_points=POINTS, chunk_size=min(ROWS, 1024))
-    seconds, result = timed(lambda: sj.sweep(model, y0s, T1, **options).num_steps)
+    chunk = min(ROWS, 1024)
+    options = dict(progress=False, num_points=POINTS, chunk_size=chunk)
+    seconds, result = timed(lambda: sj.sweep(model, y0s, T1, **options).num_steps,
+                            warm=lambda: sj.sweep(model, y0s[:chunk], T1, **options).num_steps,
+                            repeats=1)  # fmt: skip
     steps = np.asarray(result)
     some = y0s[:REFERENCE_ROWS]
     start = time.perf_counter()
@@ -149,8 +155,10 @@ def rolling_vs_rolling_ball() -> dict:
 
 def main() -> None:
     report = {"device": str(jax.devices()[0])}
-    for name, part in (("per_mode", per_mode), ("rolling_vs_rolling_ball", rolling_vs_rolling_ball),
-                       ("landscape", landscape)):  # fmt: skip
+    parts = {"per_mode": per_mode, "rolling_vs_rolling_ball": rolling_vs_rolling_ball,
+             "landscape": landscape}  # fmt: skip
+    for name in sys.argv[1:] or parts:
+        part = parts[name]
         start = time.perf_counter()
         report[name] = part()
         print(name, f"{time.perf_counter() - start:.0f} s", json.dumps(report[name]),

@@ -62,7 +62,7 @@ class ContactSegment(eqx.Module):
         return jnp.where(self.mode == mode, u, self.safe[mode])
 
     def where_present(self, mode: Mode, compute, absent: Array) -> Array:
-        """compute() where some element of the batch is in `mode`, else `absent` (unused: no
+        """compute() where some live element of the batch is in `mode`, else `absent` (no live
         element reads it), without computing it."""
         return jax.lax.cond(self.present[mode], compute, lambda: absent)
 
