@@ -257,23 +257,26 @@ def test_event_times_are_differentiable():
         np.testing.assert_allclose(central, exact, rtol=1e-6, atol=1e-7)
 
 
-def test_the_first_impact_time_is_differentiable_in_reverse_mode():
-    """d t1/d h = 1/(g t1) by jax.grad through simulate (the default adjoint), and against
-    central differences."""
-    h, model = 0.5, ball(restitution=0.5)
+def test_event_times_are_differentiable_in_reverse_mode():
+    """d t1/d h = 1/(g t1) and d t*/d mu_k = -t*/mu_k by jax.grad through simulate (the default
+    adjoint), and against central differences: the drop of `test_event_times_are_differentiable`,
+    whose t1 does not depend on mu_k nor t* on h, so that one gradient of t1 + t* holds both."""
+    h, v0, mu_k = 0.5, 0.8, 0.08
 
-    def first_impact(gap):
-        y0 = jnp.array([0, 0, R, 0, 0, 0, 0, 0, 0.0]).at[2].add(gap)
-        traj = sj.simulate(model, y0, 1.5, num_points=3, rtol=1e-12, atol=1e-12)
-        return traj.contact_events.t[0]
+    def both_times(gap, mu):
+        y0 = jnp.array([0, 0, R, v0, 0, 0, 0, 0, 0.0]).at[2].add(gap)
+        model = ball(mu_static=0.1, mu_kinetic=mu)
+        traj = sj.simulate(model, y0, 4.0, num_points=3, rtol=1e-12, atol=1e-12)
+        return jnp.sum(traj.contact_events.t[:2])
 
-    t1 = np.sqrt(2 * h / G)
-    np.testing.assert_allclose(first_impact(h), t1, rtol=1e-11)
-    slope = jax.grad(first_impact)(h)
-    np.testing.assert_allclose(slope, 1 / (G * t1), rtol=1e-9)
+    t1, t_star = np.sqrt(2 * h / G), K * v0 / ((1 + K) * mu_k * G)
+    np.testing.assert_allclose(both_times(h, mu_k), t1 + t_star, rtol=1e-10)
+    slopes = jax.grad(both_times, argnums=(0, 1))(h, mu_k)
+    np.testing.assert_allclose(slopes, [1 / (G * t1), -t_star / mu_k], rtol=1e-8)
     step = 1e-5
-    central = (first_impact(h + step) - first_impact(h - step)) / (2 * step)
-    np.testing.assert_allclose(central, slope, rtol=1e-6)
+    by_gap = (both_times(h + step, mu_k) - both_times(h - step, mu_k)) / (2 * step)
+    by_mu = (both_times(h, mu_k + step) - both_times(h, mu_k - step)) / (2 * step)
+    np.testing.assert_allclose([by_gap, by_mu], slopes, rtol=1e-6)
 
 
 def test_a_batch_in_different_modes_gives_each_row_its_own_solve():
