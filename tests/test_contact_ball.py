@@ -279,6 +279,23 @@ def test_event_times_are_differentiable_in_reverse_mode():
     np.testing.assert_allclose([by_gap, by_mu], slopes, rtol=1e-6)
 
 
+def test_fit_recovers_mu_kinetic_from_a_billiard_balls_closed_form_path():
+    """fit_trajectory through a slide and a grip: observations from the closed form (slide at
+    -mu_k g until t* = k v0 / ((1 + k) mu_k g), then roll at v0 / (1 + k)), a guess 20% off."""
+    v0, mu_k = 1.3, 0.3
+    t_star = K * v0 / ((1 + K) * mu_k * G)
+    t = np.linspace(0.1, 3.0, 30)
+    sliding = v0 * t - mu_k * G * t**2 / 2
+    rolled = v0 * t_star - mu_k * G * t_star**2 / 2 + v0 / (1 + K) * (t - t_star)
+    observed = np.stack([np.where(t < t_star, sliding, rolled), np.zeros_like(t)], axis=1)
+    guess = ball(mu_static=0.5, mu_kinetic=0.24)
+    result = sj.fit.fit_trajectory(guess, jnp.array([0, 0, R, v0, 0, 0, 0, 0, 0.0]), t, observed,
+                               params=("mu_kinetic",), fit_y0=False, progress=False,
+                               rtol=1e-10, atol=1e-12)  # fmt: skip
+    assert result.converged, result.message
+    np.testing.assert_allclose(result.values["mu_kinetic"], mu_k, rtol=1e-7)
+
+
 def test_a_batch_in_different_modes_gives_each_row_its_own_solve():
     model = ball(mu_static=0.5, restitution=0.5, landing_speed=0.05)
     rows = jnp.array([[0, 0, R + 0.3, 0.2, 0, 0, 0, 0, 0],  # flies, bounces
