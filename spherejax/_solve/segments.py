@@ -81,7 +81,7 @@ def _segment(inputs, carry):
     model, ts, t0, t1, options, conditions, transitions, batch_axis = inputs
     live = ~carry["done"]
     start = jnp.where(live, carry["t"], t1 - IDLE_SPAN * (t1 - t0))
-    present = _modes_present(model, carry["mode"], live, batch_axis)
+    present = _modes_present(carry["mode"], live, batch_axis)
     segment = model.segment(carry["mode"], carry["u"], carry["anchor"], present)
     setup = SolveSetup(segment, carry["u"], start, t1, options, conditions)
     clipped = jnp.clip(ts, start, t1)
@@ -99,7 +99,7 @@ def _segment(inputs, carry):
                      model.event_capacity)  # fmt: skip
 
 
-def _modes_present(model, mode, live, batch_axis):
+def _modes_present(mode, live, batch_axis):
     """Whether some live element of the batch is in each mode (this element's alone without
     `batch_axis`); an element after its end needs none."""
     here = (live & (mode == jnp.arange(len(Mode)))).astype(jnp.int32)
