@@ -12,7 +12,15 @@ import spherejax as sj
 from spherejax import Status
 from spherejax._models.stops import all_stops
 from spherejax._solve.kernel import status_from_result
-from spherejax._solve.watch import NODES, SAMPLES, BracketingBisection, _hermite_weights
+from spherejax._solve.watch import (
+    _DEFECTS,
+    _ERROR_SHAPE,
+    _SIDES,
+    NODES,
+    SAMPLES,
+    BracketingBisection,
+    _hermite_weights,
+)
 
 STATUS_OF_KIND = {
     "liftoff": Status.LIFTOFF,
@@ -222,3 +230,21 @@ def test_the_guards_hermite_points_reproduce_a_cubic():
     times = np.concatenate([np.arange((NODES - 1) * SAMPLES) / SAMPLES / (NODES - 1), [1.0]])
     expected = poly.polyval(times, coefficients).T
     np.testing.assert_allclose(points, expected, rtol=0, atol=1e-14)
+
+
+def test_the_guards_error_allowance_is_a_quartics_hermite_error():
+    """For a quartic, f'''' is constant, so the error of the guard's cubic Hermite interpolant is
+    f''''/4! s² (1 - s)² h⁴ on each interval of length h: the allowance is that error exactly."""
+    poly = np.polynomial.polynomial
+    coefficients = np.random.default_rng(2).normal(size=(5, 3))  # three quartics
+    nodes = np.linspace(0.0, 1.0, NODES)
+    values = poly.polyval(nodes, coefficients).T
+    rates = poly.polyval(nodes, poly.polyder(coefficients)).T
+    stacked = np.concatenate([values, rates / (NODES - 1)])
+    points = _hermite_weights(NODES, SAMPLES) @ stacked
+    defects = np.abs(_DEFECTS @ stacked)
+    allowance = _ERROR_SHAPE @ np.max(_SIDES @ defects, axis=0)
+    times = np.concatenate([np.arange((NODES - 1) * SAMPLES) / SAMPLES / (NODES - 1), [1.0]])
+    error = np.abs(points - poly.polyval(times, coefficients).T)
+    np.testing.assert_allclose(allowance, error, rtol=1e-9, atol=1e-15)
+    assert np.all(error[SAMPLES // 2 :: SAMPLES][: NODES - 1] > 1e-6)  # the check can fail

@@ -9,9 +9,9 @@ Three pieces, used together by `simulate` and `sweep`:
   crosses zero and back within one step would go unseen, and one that crosses more than once
   would leave the root finder a choice of roots. This wrapper also follows each condition along
   the step's dense output (values and rates at nodes, the end's kept for the next step, and
-  the cubic Hermite interpolant at points between them), and rejects (by an infinite error
-  estimate, so that the controller shrinks the step) any step on which one becomes
-  non-positive and positive again.
+  the cubic Hermite interpolant at points between them, allowing for that interpolant's own
+  error), and rejects (by an infinite error estimate, so that the controller shrinks the step)
+  any step on which one becomes non-positive and positive again.
   It also records the end of the last accepted step in its state: under vmap, diffrax's event
   root find runs for every element once any has an event, and then gives an element that
   stopped for another reason the end of its last *attempted* step (NaN where that step left the
@@ -66,6 +66,36 @@ def _hermite_weights(nodes: int, samples: int) -> np.ndarray:
 
 
 _WEIGHTS = _hermite_weights(NODES, SAMPLES)
+
+
+def _margin_weights(nodes: int, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The matrices of the guard's allowance for its Hermite interpolant's own error.
+
+    - `defects` (nodes - 2 rows): at each inner node, the cubic Hermite interpolant over the two
+      intervals around it (from their outer nodes' values and slopes) minus the node's value,
+      over 16. A cubic Hermite interpolant's error is f⁗/4! (s - a)² (s - b)², so on an
+      interval half as long it is at most a sixteenth of that defect.
+    - `sides` (2, nodes - 1, nodes - 2): which inner node's defect bounds each interval, from its
+      left and from its right end (none beyond the first and last nodes).
+    - `shape` (a row per sampled point): 16 σ² (1 - σ)² of the point's interval, the error's
+      shape over it: 0 at the nodes, 1 at the middle.
+    """
+    defects = np.zeros((nodes - 2, 2 * nodes))
+    for j in range(1, nodes - 1):
+        defects[j - 1, [j - 1, j + 1, j]] = [0.5, 0.5, -1.0]
+        defects[j - 1, [nodes + j - 1, nodes + j + 1]] = [0.25, -0.25]
+    sides = np.stack([np.eye(nodes - 1, nodes - 2, k=-1), np.eye(nodes - 1, nodes - 2)])
+    sigma = np.arange(samples) / samples
+    shape = np.zeros(((nodes - 1) * samples + 1, nodes - 1))
+    for i in range(nodes - 1):
+        shape[i * samples : (i + 1) * samples, i] = 16 * sigma**2 * (1 - sigma) ** 2
+    return defects / 16, sides, shape
+
+
+_DEFECTS, _SIDES, _ERROR_SHAPE = _margin_weights(NODES, SAMPLES)
+INTERPOLATION_SAFETY = 2.0
+"""The factor on the estimated error of the guard's Hermite interpolant (`_margin_weights`) by
+which a sampled point must clear zero to count as positive."""
 
 
 @eqx.filter_jit
@@ -206,7 +236,9 @@ class GuardedSolver(diffrax.AbstractWrappedSolver):
         Each condition and its rate are taken at NODES times of the dense output, the first of
         them (`start`) kept from the step before; between two nodes the cubic Hermite
         interpolant through them is checked at SAMPLES points, so a dip narrower than the nodes'
-        spacing is still seen (one matrix product for all of them).
+        spacing is still seen (one matrix product for all of them). A point counts as
+        non-positive where it clears zero by less than INTERPOLATION_SAFETY times the
+        interpolant's estimated error there (`_margin_weights`).
         """
         # Dopri8's dense output depends on t only through s = (t - t0) / (t1 - t0): on the unit
         # step, the nodes' interpolation weights are constants, one matrix product for a batch.
@@ -220,11 +252,17 @@ class GuardedSolver(diffrax.AbstractWrappedSolver):
         values = jnp.concatenate([start[0][None], later_values])
         rates = jnp.concatenate([start[1][None], later_rates])
         slopes = (t1 - t0) / (NODES - 1) * rates
-        sequence = jnp.asarray(_WEIGHTS) @ jnp.concatenate([values, slopes])  # in time order
+        stacked = jnp.concatenate([values, slopes])
+        sequence = jnp.asarray(_WEIGHTS) @ stacked  # in time order
+        # A point that clears zero by less than the interpolant's estimated error counts as
+        # low: the step is rejected, and a shorter one resolves the dip or shows there is none.
+        defects = jnp.abs(jnp.asarray(_DEFECTS) @ stacked)
+        per_interval = jnp.max(jnp.asarray(_SIDES) @ defects, axis=0)
+        lower = sequence - INTERPOLATION_SAFETY * (jnp.asarray(_ERROR_SHAPE) @ per_interval)
         # Non-positive at one point and positive at a later one: the first such point comes
         # before the last positive one.
         order = np.arange(sequence.shape[0])[:, None]
-        first_low = jnp.min(jnp.where(sequence <= 0, order, sequence.shape[0]), axis=0)
+        first_low = jnp.min(jnp.where(lower <= 0, order, sequence.shape[0]), axis=0)
         last_high = jnp.max(jnp.where(sequence > 0, order, -1), axis=0)
         return jnp.any(first_low < last_high), (values[-1], rates[-1])
 
