@@ -1,3 +1,4 @@
+import gc
 import logging
 import os
 
@@ -42,6 +43,16 @@ def _release_compiled_functions():
     yield
     if _resident_bytes() > RELEASE_ABOVE:
         jax.clear_caches()
+
+
+@pytest.fixture
+def room_to_compile():
+    """Free the compiled functions before a test that compiles a program of several GB (a
+    ContactBall's gradient or fit), where the worker already holds more than RELEASE_ABOVE: its
+    peak is then the test's own, not the test's on top of its module's (CI's worker was killed)."""
+    if _resident_bytes() > RELEASE_ABOVE:
+        jax.clear_caches()
+        gc.collect()
 
 
 @pytest.fixture

@@ -225,10 +225,18 @@ def test_rubber_grip_stops_the_spin_about_the_normal_and_counts_its_energy():
                                rtol=1e-10)  # fmt: skip
 
 
+def large_program(test):
+    """For a test that compiles a ContactBall gradient (several GB while XLA compiles it): one
+    worker runs them one after another, each from freed memory (conftest's `room_to_compile`)."""
+    marked = pytest.mark.usefixtures("room_to_compile")(test)
+    return pytest.mark.xdist_group("contact gradients")(marked)
+
+
 def _plane():
     return (lambda x, y: 0.0, lambda x, y: np.zeros(2), lambda x, y: np.zeros((2, 2)))
 
 
+@large_program
 def test_event_times_are_differentiable():
     """d t1/d h = 1/(g t1) and d t*/d mu_k = -t*/mu_k, forward mode through simulate.
 
@@ -257,6 +265,7 @@ def test_event_times_are_differentiable():
         np.testing.assert_allclose(central, exact, rtol=1e-6, atol=1e-7)
 
 
+@large_program
 def test_event_times_are_differentiable_in_reverse_mode():
     """d t1/d h = 1/(g t1) and d t*/d mu_k = -t*/mu_k by jax.grad through simulate (the default
     adjoint), and against central differences: the drop of `test_event_times_are_differentiable`,
@@ -279,6 +288,7 @@ def test_event_times_are_differentiable_in_reverse_mode():
     np.testing.assert_allclose([by_gap, by_mu], slopes, rtol=1e-6)
 
 
+@large_program
 def test_fit_recovers_mu_kinetic_from_a_billiard_balls_closed_form_path():
     """fit_trajectory through a slide and a grip: observations from the closed form (slide at
     -mu_k g until t* = k v0 / ((1 + k) mu_k g), then roll at v0 / (1 + k)), a guess 20% off."""
