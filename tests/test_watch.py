@@ -13,13 +13,12 @@ from spherejax import Status
 from spherejax._models.stops import all_stops
 from spherejax._solve.kernel import status_from_result
 from spherejax._solve.watch import (
-    _DEFECTS,
     _ERROR_SHAPE,
-    _SIDES,
     NODES,
     SAMPLES,
     BracketingBisection,
     _hermite_weights,
+    interval_errors,
 )
 
 STATUS_OF_KIND = {
@@ -242,8 +241,7 @@ def test_the_guards_error_allowance_is_a_quartics_hermite_error():
     rates = poly.polyval(nodes, poly.polyder(coefficients)).T
     stacked = np.concatenate([values, rates / (NODES - 1)])
     points = _hermite_weights(NODES, SAMPLES) @ stacked
-    defects = np.abs(_DEFECTS @ stacked)
-    allowance = _ERROR_SHAPE @ np.max(_SIDES @ defects, axis=0)
+    allowance = _ERROR_SHAPE @ np.asarray(interval_errors(jnp.asarray(stacked)))
     times = np.concatenate([np.arange((NODES - 1) * SAMPLES) / SAMPLES / (NODES - 1), [1.0]])
     error = np.abs(points - poly.polyval(times, coefficients).T)
     np.testing.assert_allclose(allowance, error, rtol=1e-9, atol=1e-15)

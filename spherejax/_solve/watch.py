@@ -68,34 +68,39 @@ def _hermite_weights(nodes: int, samples: int) -> np.ndarray:
 _WEIGHTS = _hermite_weights(NODES, SAMPLES)
 
 
-def _margin_weights(nodes: int, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _margin_weights(nodes: int, samples: int) -> tuple[np.ndarray, np.ndarray]:
     """The matrices of the guard's allowance for its Hermite interpolant's own error.
 
     - `defects` (nodes - 2 rows): at each inner node, the cubic Hermite interpolant over the two
       intervals around it (from their outer nodes' values and slopes) minus the node's value,
       over 16. A cubic Hermite interpolant's error is f⁗/4! (s - a)² (s - b)², so on an
       interval half as long it is at most a sixteenth of that defect.
-    - `sides` (2, nodes - 1, nodes - 2): which inner node's defect bounds each interval, from its
-      left and from its right end (none beyond the first and last nodes).
-    - `shape` (a row per sampled point): 16 σ² (1 - σ)² of the point's interval, the error's
-      shape over it: 0 at the nodes, 1 at the middle.
+    - `shape` (a row per sampled point, a column per interval): 16 σ² (1 - σ)² in the point's
+      interval, the error's shape over it: 0 at the nodes, 1 at the middle.
     """
     defects = np.zeros((nodes - 2, 2 * nodes))
     for j in range(1, nodes - 1):
         defects[j - 1, [j - 1, j + 1, j]] = [0.5, 0.5, -1.0]
         defects[j - 1, [nodes + j - 1, nodes + j + 1]] = [0.25, -0.25]
-    sides = np.stack([np.eye(nodes - 1, nodes - 2, k=-1), np.eye(nodes - 1, nodes - 2)])
     sigma = np.arange(samples) / samples
     shape = np.zeros(((nodes - 1) * samples + 1, nodes - 1))
     for i in range(nodes - 1):
         shape[i * samples : (i + 1) * samples, i] = 16 * sigma**2 * (1 - sigma) ** 2
-    return defects / 16, sides, shape
+    return defects / 16, shape
 
 
-_DEFECTS, _SIDES, _ERROR_SHAPE = _margin_weights(NODES, SAMPLES)
+_DEFECTS, _ERROR_SHAPE = _margin_weights(NODES, SAMPLES)
 INTERPOLATION_SAFETY = 2.0
 """The factor on the estimated error of the guard's Hermite interpolant (`_margin_weights`) by
 which a sampled point must clear zero to count as positive."""
+
+
+def interval_errors(stacked: Array) -> Array:
+    """Each interval's estimated Hermite error, from the nodes' values and slopes (`stacked`, as
+    for `_WEIGHTS`): the larger of the defects at its two ends that are inner nodes."""
+    defects = jnp.abs(jnp.asarray(_DEFECTS) @ stacked)
+    none = jnp.zeros_like(defects[:1])
+    return jnp.maximum(jnp.concatenate([none, defects]), jnp.concatenate([defects, none]))
 
 
 @eqx.filter_jit
@@ -256,9 +261,8 @@ class GuardedSolver(diffrax.AbstractWrappedSolver):
         sequence = jnp.asarray(_WEIGHTS) @ stacked  # in time order
         # A point that clears zero by less than the interpolant's estimated error counts as
         # low: the step is rejected, and a shorter one resolves the dip or shows there is none.
-        defects = jnp.abs(jnp.asarray(_DEFECTS) @ stacked)
-        per_interval = jnp.max(jnp.asarray(_SIDES) @ defects, axis=0)
-        lower = sequence - INTERPOLATION_SAFETY * (jnp.asarray(_ERROR_SHAPE) @ per_interval)
+        allowance = INTERPOLATION_SAFETY * (jnp.asarray(_ERROR_SHAPE) @ interval_errors(stacked))
+        lower = sequence - allowance
         # Non-positive at one point and positive at a later one: the first such point comes
         # before the last positive one.
         order = np.arange(sequence.shape[0])[:, None]
