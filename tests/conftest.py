@@ -49,7 +49,7 @@ def _release_compiled_functions():
 def room_to_compile():
     """Free the compiled functions before a test that compiles a program of several GB (a
     ContactBall's gradient or fit), where the worker already holds more than RELEASE_ABOVE: its
-    peak is then the test's own, not the test's on top of its module's (CI's worker was killed)."""
+    peak is then its own, not its own on top of its module's (a CI worker died in the fit)."""
     if _resident_bytes() > RELEASE_ABOVE:
         jax.clear_caches()
         gc.collect()
