@@ -34,6 +34,13 @@ def _resident_bytes() -> int:
         return RELEASE_ABOVE + 1
 
 
+def _release_if_large() -> None:
+    """Free the compiled functions (and the cycles that hold them) above RELEASE_ABOVE."""
+    if _resident_bytes() > RELEASE_ABOVE:
+        jax.clear_caches()
+        gc.collect()
+
+
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_functions():
     """Free the compiled functions when a module ends holding more than RELEASE_ABOVE: a worker
@@ -41,8 +48,7 @@ def _release_compiled_functions():
     Until then, later modules reuse the traces and compilations of earlier ones; after it,
     they load what they share from the persistent cache."""
     yield
-    if _resident_bytes() > RELEASE_ABOVE:
-        jax.clear_caches()
+    _release_if_large()
 
 
 @pytest.fixture
@@ -50,9 +56,7 @@ def room_to_compile():
     """Free the compiled functions before a test that compiles a program of several GB (a
     ContactBall's gradient or fit), where the worker already holds more than RELEASE_ABOVE: its
     peak is then its own, not its own on top of its module's (a CI worker died in the fit)."""
-    if _resident_bytes() > RELEASE_ABOVE:
-        jax.clear_caches()
-        gc.collect()
+    _release_if_large()
 
 
 @pytest.fixture

@@ -217,32 +217,34 @@ def test_fuzz_sweep_no_stop_is_missed_and_nonfinite_rows_have_a_cause():
     assert "other" not in causes, causes["other"][:10]
 
 
-def test_the_guards_hermite_points_reproduce_a_cubic():
-    """The guard's matrix of Hermite weights gives a cubic's values at its points exactly, from
-    the cubic's values and slopes at the nodes (spacing times its rate)."""
+def _at_guard_points(coefficients):
+    """Polynomials (a column of coefficients each, as conditions): their values and slopes at the
+    guard's nodes (stacked as the guard stacks them), the guard's Hermite points from those, and
+    the polynomials' exact values at the same points."""
     poly = np.polynomial.polynomial
-    coefficients = np.random.default_rng(1).normal(size=(4, 3))  # three cubics, as conditions
     nodes = np.linspace(0.0, 1.0, NODES)
     values = poly.polyval(nodes, coefficients).T
     rates = poly.polyval(nodes, poly.polyder(coefficients)).T
-    points = _hermite_weights(NODES, SAMPLES) @ np.concatenate([values, rates / (NODES - 1)])
+    stacked = np.concatenate([values, rates / (NODES - 1)])
     times = np.concatenate([np.arange((NODES - 1) * SAMPLES) / SAMPLES / (NODES - 1), [1.0]])
-    expected = poly.polyval(times, coefficients).T
+    exact = poly.polyval(times, coefficients).T
+    return stacked, _hermite_weights(NODES, SAMPLES) @ stacked, exact
+
+
+def test_the_guards_hermite_points_reproduce_a_cubic():
+    """The guard's matrix of Hermite weights gives a cubic's values at its points exactly, from
+    the cubic's values and slopes at the nodes (spacing times its rate)."""
+    coefficients = np.random.default_rng(1).normal(size=(4, 3))  # three cubics, as conditions
+    _, points, expected = _at_guard_points(coefficients)
     np.testing.assert_allclose(points, expected, rtol=0, atol=1e-14)
 
 
 def test_the_guards_error_allowance_is_a_quartics_hermite_error():
     """For a quartic, f'''' is constant, so the error of the guard's cubic Hermite interpolant is
     f''''/4! s² (1 - s)² h⁴ on each interval of length h: the allowance is that error exactly."""
-    poly = np.polynomial.polynomial
     coefficients = np.random.default_rng(2).normal(size=(5, 3))  # three quartics
-    nodes = np.linspace(0.0, 1.0, NODES)
-    values = poly.polyval(nodes, coefficients).T
-    rates = poly.polyval(nodes, poly.polyder(coefficients)).T
-    stacked = np.concatenate([values, rates / (NODES - 1)])
-    points = _hermite_weights(NODES, SAMPLES) @ stacked
+    stacked, points, exact = _at_guard_points(coefficients)
     allowance = _ERROR_SHAPE @ np.asarray(interval_errors(jnp.asarray(stacked)))
-    times = np.concatenate([np.arange((NODES - 1) * SAMPLES) / SAMPLES / (NODES - 1), [1.0]])
-    error = np.abs(points - poly.polyval(times, coefficients).T)
+    error = np.abs(points - exact)
     np.testing.assert_allclose(allowance, error, rtol=1e-9, atol=1e-15)
     assert np.all(error[SAMPLES // 2 :: SAMPLES][: NODES - 1] > 1e-6)  # the check can fail
