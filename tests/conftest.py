@@ -22,6 +22,27 @@ runtime.use_compilation_cache()
 logging.getLogger("spherejax.compiling").setLevel(logging.WARNING)
 
 
+FIRST = ("contact gradients", "test_notebooks")
+"""The work that takes longest from empty caches, which the workers start with (the rest follows
+in collection order): the ContactBall gradients and fit, and the notebooks."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """One worker runs each module (its own `xdist_group` unless it names one), so that the
+    programs its tests share are compiled once, not by both workers at the same time; each
+    notebook is a unit of its own (it runs in its own kernel). FIRST's units come first."""
+    for item in items:
+        module = item.path.stem
+        if module != "test_notebooks" and item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(module))
+
+    def unit(item):
+        marker = item.get_closest_marker("xdist_group")
+        return marker.args[0] if marker else item.path.stem
+
+    items.sort(key=lambda item: FIRST.index(unit(item)) if unit(item) in FIRST else len(FIRST))
+
+
 RELEASE_ABOVE = 3 * 2**30
 """A worker frees its compiled functions when a module ends with more memory than this."""
 
