@@ -253,9 +253,7 @@ def test_event_times_are_differentiable():
 
     t1, t_star = np.sqrt(2 * h / G), K * v0 / ((1 + K) * mu_k * G)
     np.testing.assert_allclose(event_times(h, mu_k), [t1, t_star], rtol=1e-10)
-    # One jvp per argument, not jax.jacfwd: a single tangent compiles a smaller program.
-    by_gap = jax.jvp(event_times, (h, mu_k), (1.0, 0.0))[1]
-    by_mu = jax.jvp(event_times, (h, mu_k), (0.0, 1.0))[1]
+    by_gap, by_mu = jax.jacfwd(event_times, argnums=(0, 1))(h, mu_k)
     np.testing.assert_allclose(by_gap, [1 / (G * t1), 0.0], rtol=1e-8, atol=1e-10)
     np.testing.assert_allclose(by_mu, [0.0, -t_star / mu_k], rtol=1e-8, atol=1e-10)
     step = 1e-5
@@ -277,7 +275,7 @@ def test_event_times_are_differentiable_in_reverse_mode():
     def both_times(gap, mu):
         y0 = jnp.array([0, 0, R, v0, 0, 0, 0, 0, 0.0]).at[2].add(gap)
         model = ball(mu_static=0.1, mu_kinetic=mu)
-        traj = run(model, y0, 4.0, rtol=1e-12, atol=1e-12)  # the module's primal program
+        traj = sj.simulate(model, y0, 4.0, num_points=3, rtol=1e-12, atol=1e-12)
         return jnp.sum(traj.contact_events.t[:2])
 
     t1, t_star = np.sqrt(2 * h / G), K * v0 / ((1 + K) * mu_k * G)
