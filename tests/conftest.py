@@ -27,7 +27,7 @@ FIRST = ("contact gradients", "test_notebooks")
 in collection order): the ContactBall gradients and fit, and the notebooks."""
 
 
-def pytest_collection_modifyitems(config, items):
+def pytest_collection_modifyitems(items):
     """One worker runs each module (its own `xdist_group` unless it names one), so that the
     programs its tests share are compiled once, not by both workers at the same time; each
     notebook is a unit of its own (it runs in its own kernel). FIRST's units come first."""
@@ -36,11 +36,12 @@ def pytest_collection_modifyitems(config, items):
         if module != "test_notebooks" and item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(module))
 
-    def unit(item):
+    def rank(item):
         marker = item.get_closest_marker("xdist_group")
-        return marker.args[0] if marker else item.path.stem
+        unit = marker.args[0] if marker else item.path.stem
+        return FIRST.index(unit) if unit in FIRST else len(FIRST)
 
-    items.sort(key=lambda item: FIRST.index(unit(item)) if unit(item) in FIRST else len(FIRST))
+    items.sort(key=rank)
 
 
 RELEASE_ABOVE = 3 * 2**30
