@@ -1,10 +1,11 @@
 """A measured height map against its analytic surface: `GridSurface` vs `HeightField`.
 
 The landscape z = 0.3 x^2 + 0.2 y^2 + 0.1 x y + 0.05 x^3 - 0.2 exp(-((x - 0.5)^2 + (y + 0.3)^2)
-/ 0.5) as a JAX function and sampled on grids of several spacings (a C2 bicubic spline), N
-starts rolled to t1 in one batched `sj.simulate` each, at rtol 1e-10. Prints JSON: the median
-time of each, the steps, and the largest difference of the final contact point from the
-analytic surface's.
+/ 0.5) as a JAX function and sampled on grids of several spacings (`GridSurface`'s spline of
+degree 7), N starts rolled to t1 in one batched `sj.simulate` each, at rtol 1e-10. Prints JSON:
+the median time of each, the steps, the largest difference of the final contact point from the
+analytic surface's (the interpolation's error), and from each surface's own solve at rtol 1e-13
+(the integration's error).
 
     python benchmarks/height_fields.py [--n 256] [--t1 20] [--repeats 3]
 """
@@ -75,11 +76,15 @@ def main():
     results = {}
     for name, traj in outputs.items():
         final = np.asarray(traj.y_end)
+        tight = sj.simulate(models[name], y0s, args.t1, num_points=2, rtol=1e-13, atol=1e-15)
         results[name] = {
             "seconds_median": statistics.median(times[name]),
             "mean_steps": float(np.mean(traj.num_steps)),
             "statuses": traj.message,
             "max_final_position_diff": float(np.max(np.abs(final[:, ::2] - exact[:, ::2]))),
+            "max_final_position_error_vs_own_rtol_1e-13": float(
+                np.max(np.abs(final[:, ::2] - np.asarray(tight.y_end)[:, ::2]))
+            ),
         }
     base = results["height_field"]["seconds_median"]
     report = {

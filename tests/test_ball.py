@@ -151,19 +151,21 @@ def _grid(n, pad=1.2):
 
 
 def test_a_grid_converges_to_its_height_field_at_the_splines_order():
-    """Heights at the fourth power of the spacing, curvature at the second (interior points)."""
+    """A spline of degree 7: heights at the eighth power of the spacing or faster, curvature at
+    the sixth (interior points; from 21 to 41 points the orders are 10.1 and 8.5)."""
     points = jnp.asarray(np.random.default_rng(0).uniform(-0.8, 0.8, (40, 2)))
 
-    def errors(n):
-        grid = _grid(n).prepared()
+    @jax.jit
+    def errors(grid):
+        grid = grid.prepared()
         value = jax.vmap(lambda p: grid.height(*p) - LANDSCAPE.height(*p))(points)
         hessian = jax.vmap(lambda p: grid.hessian(*p) - LANDSCAPE.hessian(*p))(points)
-        return np.max(np.abs(value)), np.max(np.abs(hessian))
+        return jnp.max(jnp.abs(value)), jnp.max(jnp.abs(hessian))
 
-    coarse, fine = errors(41), errors(81)
+    coarse, fine = errors(_grid(21)), errors(_grid(41))
     orders = np.log2(np.array(coarse) / np.array(fine))
-    assert orders[0] > 3.5 and orders[1] > 1.8, orders
-    assert fine[0] < 1e-7
+    assert orders[0] > 7.5 and orders[1] > 5.5, orders
+    assert fine[0] < 1e-10
 
 
 def test_a_grid_solve_follows_the_height_field_and_stops_at_the_grid_edge():
@@ -185,9 +187,10 @@ def test_the_final_state_is_differentiable_in_the_grid_heights():
     """The derivative of the final state along a random direction of all the heights (forward
     mode) against central differences of controlled solves.
 
-    A C2 spline's third derivatives jump at its knots, and the tangent equations see them: the
-    step-size controller, which watches the state only, leaves the derivative an error that
-    falls with rtol (1e-2 at rtol 1e-10, 2e-4 at 1e-12), so the comparison is to 1e-3.
+    The grid's 7 x 6 points give a spline of degree 5 on both axes. They agree to 7e-6, which is
+    the central difference's own error (it falls as the step squared: 7e-4 at a step of 1e-4);
+    with the C2 cubic spline before, whose third derivatives jump at its knots, the derivative
+    itself was off by 2e-4 at this rtol.
     """
     x, y = np.linspace(-1.5, 1.5, 7), np.linspace(-1.4, 1.4, 6)
     xx, yy = np.meshgrid(x, y, indexing="ij")
@@ -203,8 +206,8 @@ def test_the_final_state_is_differentiable_in_the_grid_heights():
     _, derivative = jax.jvp(final, (heights,), (direction,))
     step = 1e-5
     fd = (final(heights + step * direction) - final(heights - step * direction)) / (2 * step)
-    np.testing.assert_allclose(derivative, fd, rtol=1e-3, atol=1e-8)
-    assert np.min(np.abs(np.asarray(derivative))) > 1e-2
+    np.testing.assert_allclose(derivative, fd, rtol=1e-4, atol=1e-8)
+    assert np.max(np.abs(np.asarray(derivative))) > 0.5
 
 
 def test_energy_is_conserved_and_batches_are_isolated():

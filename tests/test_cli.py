@@ -269,8 +269,9 @@ def test_simulate_a_ball_on_a_paraboloid_and_on_a_height_map(tmp_path, capsys):
         reports[name] = _json(capsys)
         assert reports[name]["status"].startswith("SUCCESS")
         assert reports[name]["energy_drift_relative"] < 1e-8
-    # The height map samples the same paraboloid, and follows it to the spline's accuracy.
-    assert abs(reports["grid"]["rho_max"] - reports["paraboloid"]["rho_max"]) < 1e-3
+    # The height map samples the same paraboloid, which its spline (degree 7) reproduces: they
+    # agree to the solves' accuracy.
+    assert abs(reports["grid"]["rho_max"] - reports["paraboloid"]["rho_max"]) < 1e-7
 
 
 def test_simulate_a_marble_with_spin(tmp_path, capsys):

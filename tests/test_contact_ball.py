@@ -96,7 +96,7 @@ def test_endless_bounces_stop_with_max_events():
 
 
 def incline_grid(slope):
-    """The plane z = slope x as a GridSurface: its natural C2 spline reproduces a plane."""
+    """The plane z = slope x as a GridSurface: its spline (degree 5 on 7 points) reproduces it."""
     x = np.linspace(-1.5, 1.5, 7)
     return sj.GridSurface(x, x, slope * np.meshgrid(x, x, indexing="ij")[0])
 

@@ -1,21 +1,25 @@
-"""GridSurface: a measured height map on a rectilinear grid, as a C2 bicubic spline.
+"""GridSurface: a measured height map on a rectilinear grid, as a tensor spline of degree 7.
 
-The interpolant is interpax's "cubic2" (a natural-derivative C2 cubic spline along each axis):
-its value error falls as the fourth power of the grid spacing and its curvature as the second,
-and it is a differentiable function of the heights, so a height map can be fitted to observed
-trajectories (path "surface.z"). Outside the grid the surface is off its domain: a solve stops
-at the edge with SINGULAR, never with an extrapolated answer.
+The interpolant is the not-a-knot tensor-product B-spline of degree 7 (`bspline.py`), six times
+continuously differentiable; an axis of fewer than 8 points takes degree 5, and one of 4 or 5
+points degree 3. Its value error falls as the eighth power of the grid spacing and its
+curvature's as the sixth, and it is a differentiable function of the heights, so a height map
+can be fitted to observed trajectories (path "surface.z"). Its seventh derivatives jump at the
+knots, high enough an order that the solver's steps stay as long as on a smooth surface
+(docs/models.md, "How smooth a height map must be"). It keeps 64 numbers a grid cell (512 bytes:
+about 0.5 GB for a 1000 x 1000 map). Outside the grid the surface is off its domain: a solve
+stops at the edge with SINGULAR, never with an extrapolated answer.
 """
 
-import interpax
 import jax.numpy as jnp
 import numpy as np
 
 from .._core.checks import concrete_values
 from .._core.types import Array, ArrayLike, Bool, Float, Scalar
+from .bspline import TensorSpline
 from .height_field import AbstractHeightField
 
-METHOD = "cubic2"
+DEGREE = 7
 
 
 def _axis(values: ArrayLike, name: str) -> np.ndarray:
@@ -34,7 +38,8 @@ class GridSurface(AbstractHeightField):
 
     **Arguments:** `x` (Nx,), `y` (Ny,), strictly increasing, at least 4 points each; `z`
     (Nx, Ny), finite. The grid's coordinates are fixed; the heights are a differentiable
-    parameter ("surface.z").
+    parameter ("surface.z"). The surface is their interpolating spline of degree 7 (less along
+    an axis of fewer than 8 points).
     """
 
     x: Float[Array, " Nx"]
@@ -54,15 +59,15 @@ class GridSurface(AbstractHeightField):
             raise ValueError("GridSurface: z holds NaN or infinite heights.")
         self.x, self.y, self.z = jnp.asarray(x), jnp.asarray(y), jnp.asarray(z, dtype=float)
 
-    def spline(self) -> interpax.Interpolator2D:
-        """The C2 interpolant of the heights (its coefficients are a function of z)."""
-        return interpax.Interpolator2D(self.x, self.y, self.z, method=METHOD, extrap=False)
+    def spline(self) -> TensorSpline:
+        """The spline of the heights (its coefficients are a linear function of z)."""
+        return TensorSpline(self.x, self.y, self.z, DEGREE)
 
     def parameter_units(self) -> dict[str, str]:
         return {"z": "m"}
 
     def height(self, x: Scalar, y: Scalar) -> Scalar:
-        return _evaluate(self.spline(), x, y)
+        return self.spline()(x, y)
 
     def in_domain(self, x: Scalar, y: Scalar) -> Bool[Array, ""]:
         return self.domain_margin(x, y) >= 0
@@ -75,21 +80,17 @@ class GridSurface(AbstractHeightField):
         return PreparedGrid(self)
 
 
-def _evaluate(spline: interpax.Interpolator2D, x: Scalar, y: Scalar) -> Scalar:
-    return spline(jnp.reshape(x, (1,)), jnp.reshape(y, (1,)))[0]
-
-
 class PreparedGrid(AbstractHeightField):
     """A `GridSurface` with its spline coefficients computed once, for the steps of a solve."""
 
     grid: GridSurface
-    interpolant: interpax.Interpolator2D
+    interpolant: TensorSpline
 
     def __init__(self, grid: GridSurface):
         self.grid, self.interpolant = grid, grid.spline()
 
     def height(self, x: Scalar, y: Scalar) -> Scalar:
-        return _evaluate(self.interpolant, x, y)
+        return self.interpolant(x, y)
 
     def in_domain(self, x: Scalar, y: Scalar) -> Bool[Array, ""]:
         return self.grid.in_domain(x, y)
