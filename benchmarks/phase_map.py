@@ -66,6 +66,16 @@ def scipy_loop(surface, k: float, g: float, y0s, t1: float, rtol: float, atol: f
     return (time.perf_counter() - start) / len(y0s), np.array(statuses)
 
 
+def map_rows(rho: int, phidot: int):
+    """Special case 6's model and its map's starts: `rho` x `phidot` rows, rhodot0 = 0."""
+    import numpy as np
+
+    import spherejax as sj
+
+    axes = {"rho": np.linspace(0.3, 2.0, rho), "phidot": np.linspace(0.05, 1.2, phidot)}
+    return sj.cases.special_case(6).model, sj.sweep_grid([0.3, 0.0, 0.0, 0.05], axes)[0]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--rho", type=int, default=32)
@@ -91,10 +101,7 @@ def main() -> None:
     from spherejax._sweep import chunks as _chunks
 
     rtol, atol = 1e-10, 1e-12
-    case = sj.cases.special_case(6)
-    model = case.model
-    axes = {"rho": np.linspace(0.3, 2.0, args.rho), "phidot": np.linspace(0.05, 1.2, args.phidot)}
-    y0s, _ = sj.sweep_grid([0.3, 0.0, 0.0, 0.05], axes)
+    model, y0s = map_rows(args.rho, args.phidot)
     results = []
 
     def run_sweep():

@@ -35,7 +35,7 @@ from spherejax import runtime
 DOPRI8_NEW_STAGES = 13  # 14 stages, first same as last
 
 
-def _initial_conditions(n: int, seed: int = 0):
+def initial_conditions(n: int, seed: int = 0):
     import numpy as np
 
     import spherejax as sj
@@ -53,7 +53,7 @@ def time_sweep(n: int, t1: float, repeats: int, store: str | None = None) -> dic
 
     import spherejax as sj
 
-    model, y0s = _initial_conditions(n)
+    model, y0s = initial_conditions(n)
     results = []
 
     def run():
@@ -176,7 +176,7 @@ def main() -> None:
         return
 
     rtol, atol = 1e-10, 1e-12
-    model, y0s = _initial_conditions(args.n)
+    model, y0s = initial_conditions(args.n)
     sweep = time_sweep(args.n, args.t1, args.repeats)
     result = sweep.pop("result")
     one_device = _child("--child", "sweep", "--devices", "1", "--n", str(args.n),
