@@ -207,7 +207,7 @@ def test_the_final_state_is_differentiable_in_the_grid_heights():
     step = 1e-5
     fd = (final(heights + step * direction) - final(heights - step * direction)) / (2 * step)
     np.testing.assert_allclose(derivative, fd, rtol=1e-4, atol=1e-8)
-    assert np.max(np.abs(np.asarray(derivative))) > 0.5
+    assert np.min(np.abs(np.asarray(derivative))) > 1e-4
 
 
 def test_energy_is_conserved_and_batches_are_isolated():

@@ -75,6 +75,12 @@ def axis_degree(size: int, degree: int) -> int:
     return min(degree, size - 1 if size % 2 == 0 else size - 2)
 
 
+def edge_margin(axis_x: Array, axis_y: Array, u: Scalar, v: Scalar) -> Scalar:
+    """The distance from (u, v) to the nearest edge of the grid over the two axes' points
+    (negative outside)."""
+    return jnp.min(jnp.stack([u - axis_x[0], axis_x[-1] - u, v - axis_y[0], axis_y[-1] - v]))
+
+
 def _cell(points: Array, u: Scalar) -> tuple[Array, Scalar]:
     cell = jnp.clip(jnp.searchsorted(points, u, side="right") - 1, 0, points.shape[0] - 2)
     return cell, (u - points[cell]) / (points[cell + 1] - points[cell])
@@ -122,5 +128,4 @@ class TensorSpline(eqx.Module):
         (i, s), (j, t) = _cell(self.x, u), _cell(self.y, v)
         cell = self.cells[i, j]
         value = _powers(s, cell.shape[0] - 1) @ cell @ _powers(t, cell.shape[1] - 1)
-        inside = (u >= self.x[0]) & (u <= self.x[-1]) & (v >= self.y[0]) & (v <= self.y[-1])
-        return jnp.where(inside, value, jnp.nan)
+        return jnp.where(edge_margin(self.x, self.y, u, v) >= 0, value, jnp.nan)

@@ -16,7 +16,7 @@ import numpy as np
 
 from .._core.checks import concrete_values
 from .._core.types import Array, ArrayLike, Bool, Float, Scalar
-from .bspline import TensorSpline
+from .bspline import TensorSpline, edge_margin
 from .height_field import AbstractHeightField
 
 DEGREE = 7
@@ -74,7 +74,7 @@ class GridSurface(AbstractHeightField):
 
     def domain_margin(self, x: Scalar, y: Scalar) -> Scalar:
         """The distance to the grid's nearest edge (negative outside)."""
-        return jnp.min(jnp.stack([x - self.x[0], self.x[-1] - x, y - self.y[0], self.y[-1] - y]))
+        return edge_margin(self.x, self.y, x, y)
 
     def prepared(self) -> "PreparedGrid":
         return PreparedGrid(self)
